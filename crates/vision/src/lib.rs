@@ -1,0 +1,10 @@
+//! Square-marker tracking on fingernails (thesis chapter 3).
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod error;
+pub mod gray;
+
+pub use camera::{Camera, Distortion};
+pub use error::{CalibrationIssue, Error, Result};
+pub use gray::GrayImage;
