@@ -1,0 +1,25 @@
+//! Joints, chains and trees of revolute joints, the nominal anatomical hand, forward
+//! kinematics, task generation and file formats.
+//!
+//! * A [`TreeModel`] is a common chain followed by parallel branches (thesis Fig. 4.2), each
+//!   joint's axis a Plücker [`Line`](handsynth_dualquat::Line) in the reference
+//!   configuration (all angles zero), each branch ending in a tool (the nail).
+//! * Forward kinematics is the product of exponentials ([`fk_branch`], eqs. 4.27, 4.28).
+//! * Units: mm, rad. Joint order everywhere: common joints, then each branch's, proximal to
+//!   distal.
+//!
+//! Not here: solving (that is `handsynth-synth`), images (`handsynth-vision`).
+
+#![deny(missing_docs)]
+
+mod error;
+mod fk;
+pub mod hand;
+mod model;
+pub mod task;
+
+pub use error::Error;
+pub use fk::{axes_at, chain_product, fk_all, fk_branch, joint_frames, reconfigured};
+pub use hand::{nominal_hand, Finger};
+pub use model::{Branch, Joint, TreeModel};
+pub use task::{PoseFrame, Task, Truth, TASK_SCHEMA};

@@ -1,0 +1,221 @@
+//! Tree-topology models of revolute joints: a common chain followed by parallel branches
+//! (thesis §4.3, Fig. 4.2).
+
+use handsynth_dualquat::{DualQuat, Line};
+use serde::{Deserialize, Serialize};
+
+use crate::Error;
+
+/// One revolute joint: its axis as a Plücker line in the model's reference configuration
+/// (all joint angles zero) and its angle range.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Joint {
+    /// Name, unique within its chain (e.g. `"MCP-FE"`).
+    pub name: String,
+    /// Axis in the reference configuration, in the model's base frame (mm).
+    pub axis: Line,
+    /// Lower angle limit, rad.
+    pub lower: f64,
+    /// Upper angle limit, rad.
+    pub upper: f64,
+}
+
+impl Joint {
+    /// A joint with the given limits.
+    pub fn new(name: impl Into<String>, axis: Line, lower: f64, upper: f64) -> Self {
+        Self {
+            name: name.into(),
+            axis,
+            lower,
+            upper,
+        }
+    }
+
+    /// The middle of the range.
+    pub fn mid_range(&self) -> f64 {
+        0.5 * (self.lower + self.upper)
+    }
+}
+
+/// A serial chain hanging off the end of the common chain, ending in a tool (the nail).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Branch {
+    /// Name (for the hand: `index`, `middle`, `third`, `fourth`, `thumb`).
+    pub name: String,
+    /// Joints, proximal to distal.
+    pub joints: Vec<Joint>,
+    /// `base_from_tool` in the reference configuration: the nail's pose (mm).
+    pub tool: DualQuat,
+}
+
+/// A tree of revolute joints: a common chain shared by every branch, then one serial chain
+/// per branch. A plain serial chain is a tree with an empty common chain and one branch.
+///
+/// Joint order, everywhere in the project (angle vectors, files): the common joints, then
+/// each branch's joints in branch order, each proximal to distal (thesis `v = {4,4,5,5,5}`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TreeModel {
+    /// A human-readable name.
+    pub name: String,
+    /// The common chain (for the hand: wrist FE, AA, PS).
+    pub common: Vec<Joint>,
+    /// The branches (for the hand: index, middle, third, fourth, thumb).
+    pub branches: Vec<Branch>,
+}
+
+impl TreeModel {
+    /// Checks names, counts and numbers: at least one branch, unique branch names, finite axes
+    /// satisfying the Plücker constraints, `lower <= upper`, unit tool poses.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.branches.is_empty() {
+            return Err(Error::InvalidModel(
+                "a model needs at least one branch".into(),
+            ));
+        }
+        for (i, b) in self.branches.iter().enumerate() {
+            if self.branches[..i].iter().any(|o| o.name == b.name) {
+                return Err(Error::InvalidModel(format!(
+                    "branch name `{}` appears twice",
+                    b.name
+                )));
+            }
+            if !b.tool.is_finite() || !b.tool.is_unit(1e-6) {
+                return Err(Error::InvalidModel(format!(
+                    "branch `{}`: tool pose is not a finite unit dual quaternion",
+                    b.name
+                )));
+            }
+        }
+        for (chain, j) in self.joints_with_chain() {
+            let (n, o) = j.axis.constraint_residual();
+            if !j.axis.is_finite() || n.abs() > 1e-6 || o.abs() > 1e-6 {
+                return Err(Error::InvalidModel(format!(
+                    "{chain} joint `{}`: axis violates the Plücker constraints (|s|-1 = {n:.2e}, s.s0 = {o:.2e})",
+                    j.name
+                )));
+            }
+            if !(j.lower <= j.upper) || !j.lower.is_finite() || !j.upper.is_finite() {
+                return Err(Error::InvalidModel(format!(
+                    "{chain} joint `{}`: limits [{}, {}] are not an interval",
+                    j.name, j.lower, j.upper
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn joints_with_chain(&self) -> impl Iterator<Item = (&str, &Joint)> {
+        self.common.iter().map(|j| ("common", j)).chain(
+            self.branches
+                .iter()
+                .flat_map(|b| b.joints.iter().map(move |j| (b.name.as_str(), j))),
+        )
+    }
+
+    /// Number of joints (degrees of freedom) in the whole tree, `r`.
+    pub fn dof(&self) -> usize {
+        self.common.len() + self.branches.iter().map(|b| b.joints.len()).sum::<usize>()
+    }
+
+    /// Number of branches, `b`.
+    pub fn n_branches(&self) -> usize {
+        self.branches.len()
+    }
+
+    /// Joints per branch, the thesis's `v` (without the common chain).
+    pub fn joints_per_branch(&self) -> Vec<usize> {
+        self.branches.iter().map(|b| b.joints.len()).collect()
+    }
+
+    /// The index in the global joint order of branch `k`'s first joint.
+    pub fn branch_offset(&self, k: usize) -> usize {
+        self.common.len()
+            + self.branches[..k]
+                .iter()
+                .map(|b| b.joints.len())
+                .sum::<usize>()
+    }
+
+    /// The global joint indices of branch `k`'s chain: the common joints, then its own.
+    pub fn chain_indices(&self, k: usize) -> Vec<usize> {
+        let off = self.branch_offset(k);
+        (0..self.common.len())
+            .chain(off..off + self.branches[k].joints.len())
+            .collect()
+    }
+
+    /// All joints in the global order.
+    pub fn joints(&self) -> impl Iterator<Item = &Joint> {
+        self.common
+            .iter()
+            .chain(self.branches.iter().flat_map(|b| b.joints.iter()))
+    }
+
+    /// Mutable access to all joints in the global order.
+    pub fn joints_mut(&mut self) -> impl Iterator<Item = &mut Joint> {
+        self.common
+            .iter_mut()
+            .chain(self.branches.iter_mut().flat_map(|b| b.joints.iter_mut()))
+    }
+
+    /// The joint axes in the global order.
+    pub fn axes(&self) -> Vec<Line> {
+        self.joints().map(|j| j.axis).collect()
+    }
+
+    /// Joint names in the global order, qualified by chain (`common/FE`, `index/PIP-FE`).
+    pub fn qualified_joint_names(&self) -> Vec<String> {
+        self.common
+            .iter()
+            .map(|j| format!("common/{}", j.name))
+            .chain(self.branches.iter().flat_map(|b| {
+                b.joints
+                    .iter()
+                    .map(move |j| format!("{}/{}", b.name, j.name))
+            }))
+            .collect()
+    }
+
+    /// Position of a branch by name.
+    pub fn branch_index(&self, name: &str) -> Option<usize> {
+        self.branches.iter().position(|b| b.name == name)
+    }
+
+    /// The sub-model with only the named branches (in the given order), the common chain
+    /// kept. Unknown names are an error listing the known ones.
+    pub fn select_branches(&self, names: &[&str]) -> Result<TreeModel, Error> {
+        let mut branches = Vec::with_capacity(names.len());
+        for n in names {
+            let k = self.branch_index(n).ok_or_else(|| Error::UnknownBranch {
+                name: (*n).to_string(),
+                known: self.branches.iter().map(|b| b.name.clone()).collect(),
+            })?;
+            branches.push(self.branches[k].clone());
+        }
+        Ok(TreeModel {
+            name: self.name.clone(),
+            common: self.common.clone(),
+            branches,
+        })
+    }
+
+    /// Replaces every axis, in the global order. `None` if the count differs.
+    pub fn with_axes(&self, axes: &[Line]) -> Option<TreeModel> {
+        if axes.len() != self.dof() {
+            return None;
+        }
+        let mut m = self.clone();
+        for (j, a) in m.joints_mut().zip(axes) {
+            j.axis = *a;
+        }
+        Some(m)
+    }
+
+    /// Lower and upper limits in the global order.
+    pub fn limits(&self) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.joints().map(|j| j.lower).collect(),
+            self.joints().map(|j| j.upper).collect(),
+        )
+    }
+}
