@@ -4,6 +4,7 @@
 pub mod camera;
 pub mod error;
 pub mod gray;
+pub mod sequence;
 
 pub use camera::{Camera, Distortion};
 pub use error::{CalibrationIssue, Error, Result};
