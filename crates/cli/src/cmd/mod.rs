@@ -1,0 +1,26 @@
+//! One module per subcommand: each has an `Args` (clap derive) and a `run(Args)`.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Context;
+
+pub mod model;
+
+/// Writes `text` to `path`, or to standard output when `path` is `None`. A closed pipe on
+/// standard output (`handsynth model | head`) is not an error.
+pub fn write_output(path: Option<&Path>, text: &str) -> anyhow::Result<()> {
+    match path {
+        Some(p) => {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create folder {}", dir.display()))?;
+            }
+            std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display()))
+        }
+        None => match std::io::stdout().lock().write_all(text.as_bytes()) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+            r => r.context("cannot write to standard output"),
+        },
+    }
+}

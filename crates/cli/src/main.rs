@@ -1,0 +1,60 @@
+//! `handsynth`: personalised kinematic hand models from camera images.
+//!
+//! Each subcommand lives in its own module under `cmd/`; this file only declares the
+//! [`Command`] enum and dispatches. Errors are reported with their full cause chain and exit
+//! code 1.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// The command line.
+#[derive(Parser, Debug)]
+#[command(
+    name = "handsynth",
+    version,
+    about = "Personalised kinematic hand models from camera images",
+    long_about = "handsynth builds a personalised kinematic model of a human hand: an anatomical \
+hand model (a tree of 26 revolute joints: 3 wrist joints shared by five finger chains of \
+4, 4, 5, 5 and 5 joints), tracking of square markers glued on the fingernails, and \
+dimensional kinematic synthesis that fits the joint axes to the measured nail poses.\n\n\
+Units everywhere are millimetres and radians. Joint order everywhere: the common wrist \
+joints (FE, AA, PS), then index, middle, third, fourth and thumb, each proximal to distal.",
+    after_help = "EXAMPLES:\n    \
+handsynth model --format urdf -o hand.urdf\n    \
+handsynth gen-data --subject -o out/task.json\n    \
+handsynth inspect out/task.json\n\n\
+Run `handsynth <COMMAND> --help` for the manual of each command."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands. Add one variant and one dispatch line per command.
+#[derive(Subcommand, Debug)]
+enum Command {
+    Model(cmd::model::Args),
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Model(a) => cmd::model::run(a),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
