@@ -9,3 +9,4 @@ pub mod sequence;
 pub use camera::{Camera, Distortion};
 pub use error::{CalibrationIssue, Error, Result};
 pub use gray::GrayImage;
+pub mod pnp;
