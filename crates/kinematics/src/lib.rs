@@ -12,12 +12,14 @@
 
 #![deny(missing_docs)]
 
+pub mod dh;
 mod error;
 mod fk;
 pub mod hand;
 mod model;
 pub mod task;
 
+pub use dh::{branch_dh, DhChain, DhParams};
 pub use error::Error;
 pub use fk::{axes_at, chain_product, fk_all, fk_branch, joint_frames, reconfigured};
 pub use hand::{nominal_hand, Finger};
