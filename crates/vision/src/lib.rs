@@ -10,3 +10,4 @@ pub use camera::{Camera, Distortion};
 pub use error::{CalibrationIssue, Error, Result};
 pub use gray::GrayImage;
 pub mod pnp;
+pub mod render;
