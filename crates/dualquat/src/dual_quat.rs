@@ -144,7 +144,7 @@ impl DualQuat {
     /// Returns `None` when the real part is zero (no rotation can be recovered).
     pub fn try_normalize(&self) -> Option<Self> {
         let n = self.real.norm();
-        if !(n > 0.0) || !n.is_finite() {
+        if n <= 0.0 || !n.is_finite() {
             return None;
         }
         let real = self.real / n;
@@ -164,7 +164,7 @@ impl DualQuat {
     /// is zero (such elements have no inverse, thesis §4.8.1).
     pub fn try_inverse(&self) -> Option<Self> {
         let (a, b) = self.norm_squared();
-        if !(a > 0.0) || !a.is_finite() {
+        if a <= 0.0 || !a.is_finite() {
             return None;
         }
         // 1 / (a + ε b) = 1/a − ε b/a².

@@ -23,7 +23,7 @@ impl Line {
     /// not finite.
     pub fn try_from_point_dir(point: &Vector3<f64>, dir: &Vector3<f64>) -> Option<Self> {
         let n = dir.norm();
-        if !(n > 0.0) || !n.is_finite() || !point.iter().all(|c| c.is_finite()) {
+        if n <= 0.0 || !n.is_finite() || !point.iter().all(|c| c.is_finite()) {
             return None;
         }
         let s = dir / n;
@@ -48,7 +48,7 @@ impl Line {
     /// and stripped of its component along the direction, so that eq. (4.8) holds.
     pub fn try_from_plucker(dir: &Vector3<f64>, moment: &Vector3<f64>) -> Option<Self> {
         let n = dir.norm();
-        if !(n > 0.0) || !n.is_finite() || !moment.iter().all(|c| c.is_finite()) {
+        if n <= 0.0 || !n.is_finite() || !moment.iter().all(|c| c.is_finite()) {
             return None;
         }
         let s = dir / n;
@@ -180,6 +180,12 @@ impl Line {
             .chain(self.moment.iter())
             .all(|c| c.is_finite())
     }
+
+    /// [`Line::try_from_points`], panicking when the points coincide.
+    #[track_caller]
+    pub fn from_points(a: &Vector3<f64>, b: &Vector3<f64>) -> Self {
+        Self::try_from_points(a, b).expect("the two points of a line must differ")
+    }
 }
 
 #[cfg(test)]
@@ -233,13 +239,5 @@ mod tests {
         assert!(
             Line::try_from_plucker(&Vector3::new(f64::NAN, 0.0, 1.0), &Vector3::zeros()).is_none()
         );
-    }
-}
-
-impl Line {
-    /// [`Line::try_from_points`], panicking when the points coincide.
-    #[track_caller]
-    pub fn from_points(a: &Vector3<f64>, b: &Vector3<f64>) -> Self {
-        Self::try_from_points(a, b).expect("the two points of a line must differ")
     }
 }

@@ -103,7 +103,9 @@ proptest! {
     #[test]
     fn line_constraints_from_any_plucker(d in strat::vector3(10.0), m in strat::vector3(10.0)) {
         prop_assume!(d.norm() > 1e-3);
-        let l = Line::try_from_plucker(&d, &m).unwrap();
+        let l = Line::try_from_plucker(&d, &m);
+        prop_assert!(l.is_some());
+        let Some(l) = l else { return Ok(()) };
         let (a, b) = l.constraint_residual();
         prop_assert!(a.abs() < 1e-14 && b.abs() < 1e-12);
     }

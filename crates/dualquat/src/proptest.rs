@@ -19,7 +19,7 @@ pub fn direction() -> impl Strategy<Value = Vector3<f64>> {
 
 /// A rotation, uniform enough for tests.
 pub fn rotation() -> impl Strategy<Value = UnitQuaternion<f64>> {
-    (direction(), -3.14159..3.14159f64)
+    (direction(), -core::f64::consts::PI..core::f64::consts::PI)
         .prop_map(|(d, a)| UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(d), a))
 }
 

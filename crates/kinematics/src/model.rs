@@ -94,7 +94,7 @@ impl TreeModel {
                     j.name
                 )));
             }
-            if !(j.lower <= j.upper) || !j.lower.is_finite() || !j.upper.is_finite() {
+            if j.lower > j.upper || !j.lower.is_finite() || !j.upper.is_finite() {
                 return Err(Error::InvalidModel(format!(
                     "{chain} joint `{}`: limits [{}, {}] are not an interval",
                     j.name, j.lower, j.upper
