@@ -1,0 +1,103 @@
+"""handsynth: personalised kinematic hand models from camera images.
+
+Python bindings of the handsynth Rust crates, numpy arrays throughout.
+
+* Dual quaternions and Plücker lines: :class:`DualQuat`, :class:`Line`,
+  :class:`ScrewMotion`, :func:`exp_revolute`, :func:`sclerp`, :func:`pose_distance`,
+  :func:`product_of_exponentials`.
+* Models and forward kinematics: :class:`TreeModel`, :func:`nominal_hand`,
+  :func:`fk_all`, :func:`axes_at`.
+
+Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
+``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
+translate by t"); products compose right to left (in ``a * b``, ``b`` acts first); batches
+are leading array axes. Refused input raises :class:`HandsynthError` (a ``ValueError``) or,
+for files, an ``OSError``, with the Rust library's message.
+
+The module-level functions below are thin typed wrappers of the native ones (CPython cannot
+show annotations on a native function's signature); their docstrings come from the Rust
+documentation.
+"""
+
+# Annotations stay strings, so help() shows `q: 'ArrayLike'` rather than numpy's expansion.
+from __future__ import annotations
+
+from typing import Any, Callable, Tuple, TypeVar
+
+from numpy.typing import ArrayLike, NDArray
+import numpy as np
+
+from . import _native
+from ._native import (
+    UNIT_TOLERANCE,
+    DualQuat,
+    HandsynthError,
+    Line,
+    ScrewMotion,
+    TreeModel,
+    __version__,
+)
+
+__all__ = [
+    "UNIT_TOLERANCE",
+    "DualQuat",
+    "HandsynthError",
+    "Line",
+    "ScrewMotion",
+    "TreeModel",
+    "__version__",
+    "axes_at",
+    "exp_revolute",
+    "fk_all",
+    "nominal_hand",
+    "pose_distance",
+    "product_of_exponentials",
+    "sclerp",
+]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _doc_from(native: Any) -> Callable[[_F], _F]:
+    """Give the wrapper the native function's docstring (one home for the docs: Rust)."""
+
+    def deco(f: _F) -> _F:
+        f.__doc__ = native.__doc__
+        return f
+
+    return deco
+
+
+@_doc_from(_native.exp_revolute)
+def exp_revolute(axis: Line, angle: float) -> DualQuat:
+    return _native.exp_revolute(axis, angle)
+
+
+@_doc_from(_native.sclerp)
+def sclerp(a: DualQuat, b: DualQuat, t: float) -> DualQuat:
+    return _native.sclerp(a, b, t)
+
+
+@_doc_from(_native.pose_distance)
+def pose_distance(a: DualQuat, b: DualQuat) -> Tuple[float, float]:
+    return _native.pose_distance(a, b)
+
+
+@_doc_from(_native.product_of_exponentials)
+def product_of_exponentials(axes: ArrayLike, angles: ArrayLike) -> DualQuat:
+    return _native.product_of_exponentials(axes, angles)
+
+
+@_doc_from(_native.nominal_hand)
+def nominal_hand() -> TreeModel:
+    return _native.nominal_hand()
+
+
+@_doc_from(_native.fk_all)
+def fk_all(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
+    return _native.fk_all(model, q)
+
+
+@_doc_from(_native.axes_at)
+def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
+    return _native.axes_at(model, q)

@@ -1,0 +1,64 @@
+//! Python bindings of handsynth: the native module `handsynth._native` (pyo3 0.30, abi3 for
+//! CPython ≥ 3.9), wrapped by the pure-Python package `handsynth` in `python/handsynth/`.
+//!
+//! # Layout (maturin "mixed" project)
+//! * `src/` — this crate, a `cdylib` named `_native`; one file per wrapped crate
+//!   (`dq.rs`: handsynth-dualquat, `kin.rs`: handsynth-kinematics), plus `arrays.rs`
+//!   (numpy conversions with shape checks) and `error.rs` (the one error mapping).
+//! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
+//!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
+//!   source lives under `python/` so that running pytest from the repository root imports the
+//!   *installed* package, never the source folder.
+//!
+//! # Conventions
+//! * numpy arrays throughout: inputs are any array-like (converted to `float64`), outputs
+//!   are fresh `float64` arrays. Batches are leading axes: points `(N, 3)`, configurations
+//!   `(N, r)`, poses `(N, b, 4, 4)`, lines `(r, 6)` as Plücker rows `[direction, moment]`.
+//! * Quaternions are `[w, x, y, z]` (scalar first); dual quaternions `[w, x, y, z, εw, εx,
+//!   εy, εz]` (`DualQuat::to_array` of handsynth-dualquat). Units mm and rad.
+//! * Errors: see [`error`]. Rust panics are never the answer to bad input: every shape,
+//!   length and finiteness precondition of the Rust API is checked here first.
+//! * Long calls (batched FK, batched point transforms) copy their inputs and release the GIL
+//!   (`Python::detach`, pyo3's name since 0.26 for `allow_threads`).
+//!
+//! # Why things are hand-written
+//! * **The `.pyi` stubs** are maintained by hand, as the PyO3 guide ("Typing and IDE hints")
+//!   recommends: pyo3's `experimental-inspect` stub generation is marked experimental in 0.30
+//!   and cannot express numpy's `NDArray[np.float64]`; pyo3-stub-gen would need a generator
+//!   binary and attributes on every item. The test suite checks that every public name of the
+//!   native module appears in the stub, so the two cannot drift apart silently.
+//! * **The typed Python wrappers** of the module-level functions in `__init__.py` exist
+//!   because CPython's `inspect` refuses annotations in a builtin's `__text_signature__`
+//!   ("Annotations are not currently supported"), so `help()` on a native function can only
+//!   show untyped parameters. Each wrapper is one call into `_native` and takes its docstring
+//!   from the Rust `///` comment, so the documentation has one home.
+//! * **The error mapping** ([`error::Error`]) is a local enum because the orphan rule forbids
+//!   `From<handsynth_*::Error> for PyErr` outside pyo3.
+
+mod arrays;
+mod dq;
+mod error;
+mod kin;
+
+use pyo3::prelude::*;
+
+/// Native part of handsynth. Import `handsynth`, not this module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("HandsynthError", py.get_type::<error::HandsynthError>())?;
+    m.add("UNIT_TOLERANCE", handsynth_dualquat::UNIT_TOLERANCE)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<dq::PyDualQuat>()?;
+    m.add_class::<dq::PyLine>()?;
+    m.add_class::<dq::PyScrewMotion>()?;
+    m.add_function(wrap_pyfunction!(dq::exp_revolute, m)?)?;
+    m.add_function(wrap_pyfunction!(dq::sclerp, m)?)?;
+    m.add_function(wrap_pyfunction!(dq::pose_distance, m)?)?;
+    m.add_function(wrap_pyfunction!(dq::product_of_exponentials, m)?)?;
+    m.add_class::<kin::PyTreeModel>()?;
+    m.add_function(wrap_pyfunction!(kin::nominal_hand, m)?)?;
+    m.add_function(wrap_pyfunction!(kin::fk_all, m)?)?;
+    m.add_function(wrap_pyfunction!(kin::axes_at, m)?)?;
+    Ok(())
+}

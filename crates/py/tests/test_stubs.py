@@ -1,0 +1,112 @@
+"""The hand-written stubs and the docstrings cover every public name."""
+
+import ast
+import inspect
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import handsynth as hs
+from handsynth import _native
+
+PKG = pathlib.Path(hs.__file__).parent
+
+
+def stub_names():
+    tree = ast.parse((PKG / "_native.pyi").read_text(encoding="utf-8"))
+    top, members = set(), {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            top.add(node.name)
+            members[node.name] = {
+                n.name for n in node.body if isinstance(n, (ast.FunctionDef, ast.AnnAssign)) and hasattr(n, "name")
+            } | {n.target.id for n in node.body if isinstance(n, ast.AnnAssign)}
+        elif isinstance(node, ast.FunctionDef):
+            top.add(node.name)
+        elif isinstance(node, ast.AnnAssign):
+            top.add(node.target.id)
+    return top, members
+
+
+def public(obj):
+    return {n for n in dir(obj) if not n.startswith("_")}
+
+
+def test_package_files_are_installed():
+    assert (PKG / "py.typed").is_file()
+    assert (PKG / "_native.pyi").is_file()
+    # the installed package is the one under test, not a source folder
+    assert "site-packages" in str(PKG) or "dist-packages" in str(PKG), PKG
+
+
+def test_every_native_name_is_in_the_stub():
+    top, members = stub_names()
+    missing = public(_native) - top
+    assert not missing, f"missing from _native.pyi: {sorted(missing)}"
+    extra = top - public(_native) - {"__version__"}
+    assert not extra, f"in _native.pyi but not in the module: {sorted(extra)}"
+    for cls in [getattr(_native, n) for n in top if isinstance(getattr(_native, n, None), type)]:
+        if issubclass(cls, BaseException):
+            continue
+        missing = public(cls) - members[cls.__name__]
+        assert not missing, f"{cls.__name__}: missing from the stub: {sorted(missing)}"
+        extra = members[cls.__name__] - public(cls) - {n for n in members[cls.__name__] if n.startswith("__")}
+        assert not extra, f"{cls.__name__}: in the stub but not in the class: {sorted(extra)}"
+
+
+def test_every_public_name_has_a_docstring():
+    undocumented = []
+    for name in hs.__all__:
+        obj = getattr(hs, name)
+        if isinstance(obj, (int, float, str)):
+            continue
+        if not (obj.__doc__ or "").strip():
+            undocumented.append(name)
+        if isinstance(obj, type) and not issubclass(obj, BaseException):
+            for m in public(obj):
+                if not (getattr(obj, m).__doc__ or "").strip():
+                    undocumented.append(f"{name}.{m}")
+    assert not undocumented, undocumented
+
+
+def test_module_functions_have_typed_signatures():
+    for name in hs.__all__:
+        obj = getattr(hs, name)
+        if inspect.isfunction(obj):
+            sig = inspect.signature(obj)
+            assert sig.return_annotation is not inspect.Signature.empty, name
+            for p in sig.parameters.values():
+                assert p.annotation is not inspect.Parameter.empty, f"{name}({p.name})"
+            assert obj.__doc__ == getattr(_native, name).__doc__
+
+
+def test_help_shows_types_and_docs():
+    out = subprocess.run(
+        [sys.executable, "-c", "import handsynth; help(handsynth.fk_all)"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    assert "fk_all(model: 'TreeModel', q: 'ArrayLike') -> 'NDArray[np.float64]'" in out, out
+    assert "Forward kinematics" in out, out
+
+
+def test_mypy_accepts_the_stubs(tmp_path):
+    mypy = pytest.importorskip("mypy.api")
+    src = tmp_path / "use.py"
+    src.write_text(textwrap.dedent('''
+        import numpy as np
+        import handsynth as hs
+        m: hs.TreeModel = hs.nominal_hand()
+        poses: np.ndarray = hs.fk_all(m, np.zeros(m.dof))
+        q: hs.DualQuat = hs.DualQuat.from_matrix(poses[0]) * hs.DualQuat()
+        angle, dist = hs.pose_distance(q, q)
+        n: int = m.dof
+        bad: int = hs.nominal_hand()
+    '''))
+    stdout, _, code = mypy.run([str(src), "--no-incremental", "--cache-dir", str(tmp_path / "c")])
+    # exactly the one deliberate error: the stubs are read and are consistent
+    assert code == 1, stdout
+    assert stdout.count("error:") == 1, stdout
+    assert 'has type "TreeModel", variable has type "int"' in stdout, stdout
