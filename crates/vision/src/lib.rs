@@ -11,3 +11,6 @@ pub use error::{CalibrationIssue, Error, Result};
 pub use gray::GrayImage;
 pub mod pnp;
 pub mod render;
+pub mod harris;
+pub mod marker;
+pub mod testing;
