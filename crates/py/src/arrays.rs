@@ -33,7 +33,7 @@ pub fn read(a: &ArrayIn<'_>) -> (Vec<usize>, Vec<f64>) {
     (a.shape().to_vec(), v.iter().copied().collect())
 }
 
-fn shape_str(s: &[usize]) -> String {
+pub fn shape_str(s: &[usize]) -> String {
     let parts: Vec<String> = s.iter().map(|d| d.to_string()).collect();
     if parts.len() == 1 {
         format!("({},)", parts[0])

@@ -3,7 +3,7 @@
 //!
 //! # Layout (maturin "mixed" project)
 //! * `src/` — this crate, a `cdylib` named `_native`; one file per wrapped crate
-//!   (`dq.rs`: handsynth-dualquat, `kin.rs`: handsynth-kinematics), plus `arrays.rs`
+//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`: handsynth-kinematics), plus `arrays.rs`
 //!   (numpy conversions with shape checks) and `error.rs` (the one error mapping).
 //! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
 //!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
@@ -39,6 +39,7 @@ mod arrays;
 mod dq;
 mod error;
 mod kin;
+mod task;
 
 use pyo3::prelude::*;
 
@@ -60,5 +61,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kin::nominal_hand, m)?)?;
     m.add_function(wrap_pyfunction!(kin::fk_all, m)?)?;
     m.add_function(wrap_pyfunction!(kin::axes_at, m)?)?;
+    m.add_class::<task::PyTask>()?;
     Ok(())
 }

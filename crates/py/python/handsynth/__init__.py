@@ -7,6 +7,7 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
   :func:`product_of_exponentials`.
 * Models and forward kinematics: :class:`TreeModel`, :func:`nominal_hand`,
   :func:`fk_all`, :func:`axes_at`.
+* Tasks (measured nail poses per frame and branch): :class:`Task`.
 
 Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
 ``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
@@ -34,6 +35,7 @@ from ._native import (
     HandsynthError,
     Line,
     ScrewMotion,
+    Task,
     TreeModel,
     __version__,
 )
@@ -44,6 +46,7 @@ __all__ = [
     "HandsynthError",
     "Line",
     "ScrewMotion",
+    "Task",
     "TreeModel",
     "__version__",
     "axes_at",

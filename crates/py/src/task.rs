@@ -1,0 +1,224 @@
+//! `Task`: measured nail poses per frame and branch (handsynth-kinematics' `Task`).
+
+use handsynth_dualquat::DualQuat;
+use handsynth_kinematics::{PoseFrame, Task, Truth};
+use numpy::{PyArrayDyn, PyArrayMethods};
+use pyo3::prelude::*;
+
+use crate::arrays::{self, ArrayIn};
+use crate::error::{Error, Result};
+use crate::kin::PyTreeModel;
+
+fn frame_from_str(s: &str) -> Result<PoseFrame> {
+    match s {
+        "model" => Ok(PoseFrame::Model),
+        "camera" => Ok(PoseFrame::Camera),
+        _ => Err(Error::value(format!(
+            "pose_frame: expected \"model\" or \"camera\", got {s:?}"
+        ))),
+    }
+}
+
+fn frame_str(f: PoseFrame) -> &'static str {
+    match f {
+        PoseFrame::Model => "model",
+        PoseFrame::Camera => "camera",
+    }
+}
+
+/// Poses `(m, b, 4, 4)` (NaN matrices = not observed) as `poses[branch][frame]`.
+pub fn poses_from_array(
+    what: &str,
+    branches: &[String],
+    a: &ArrayIn<'_>,
+) -> Result<Vec<Vec<Option<DualQuat>>>> {
+    let (shape, data) = arrays::read(a);
+    let b = branches.len();
+    if shape.len() != 4 || shape[1] != b || shape[2] != 4 || shape[3] != 4 {
+        return Err(Error::value(format!(
+            "{what}: expected shape (m, {b}, 4, 4) (frames, branches, matrix), got {}",
+            arrays::shape_str(&shape)
+        )));
+    }
+    let m = shape[0];
+    let mut out = vec![Vec::with_capacity(m); b];
+    for f in 0..m {
+        for (k, name) in branches.iter().enumerate() {
+            let off = (f * b + k) * 16;
+            let block = &data[off..off + 16];
+            if block.iter().all(|x| x.is_nan()) {
+                out[k].push(None);
+                continue;
+            }
+            let mat = nalgebra::Matrix4::from_row_slice(block);
+            let q = DualQuat::try_from_matrix4(&mat)
+                .map_err(|e| Error::value(format!("{what}: frame {f}, branch `{name}`: {e}")))?;
+            out[k].push(Some(q));
+        }
+    }
+    Ok(out)
+}
+
+/// A synthesis task: for each frame and branch the pose of the nail (``frame_from_nail``), or
+/// nothing where it was not observed (thesis §4.11), optionally with the ground truth that
+/// generated it.
+///
+/// Parameters
+/// ----------
+/// branches : sequence of str
+///     Branch names, a subset of the model's, in the model's order.
+/// poses : array_like, shape (m, b, 4, 4)
+///     Homogeneous matrices per frame and branch (the layout :func:`fk_all` returns for a
+///     batch). A matrix of NaNs marks a pose that was not observed; any other matrix must be
+///     a rigid transform.
+/// pose_frame : {"model", "camera"}
+///     ``"model"``: poses in the model's base frame (synthetic data); ``"camera"``: in a
+///     camera's frame, an unknown constant transform from the model's base (tracked data).
+/// frame_names : sequence of str, optional
+///     One label per frame (image names).
+#[pyclass(name = "Task", module = "handsynth", frozen, from_py_object)]
+#[derive(Clone)]
+pub struct PyTask(pub Task);
+
+#[pymethods]
+impl PyTask {
+    #[new]
+    #[pyo3(signature = (branches, poses, *, pose_frame = "model", frame_names = None))]
+    fn new(
+        branches: Vec<String>,
+        poses: ArrayIn<'_>,
+        pose_frame: &str,
+        frame_names: Option<Vec<String>>,
+    ) -> Result<Self> {
+        let p = poses_from_array("poses", &branches, &poses)?;
+        let mut t = Task::from_poses(branches, Vec::new());
+        t.poses = p;
+        t.pose_frame = frame_from_str(pose_frame)?;
+        t.frame_names = frame_names.unwrap_or_default();
+        t.validate("task")?;
+        Ok(Self(t))
+    }
+
+    /// Branch names, in the order of the poses' second axis.
+    #[getter]
+    fn branches(&self) -> Vec<String> {
+        self.0.branches.clone()
+    }
+
+    /// Number of frames ``m``.
+    #[getter]
+    fn n_frames(&self) -> usize {
+        self.0.n_frames()
+    }
+
+    /// ``"model"`` or ``"camera"``: the frame the poses are expressed in.
+    #[getter]
+    fn pose_frame(&self) -> &'static str {
+        frame_str(self.0.pose_frame)
+    }
+
+    /// Per-frame labels (empty when none were given).
+    #[getter]
+    fn frame_names(&self) -> Vec<String> {
+        self.0.frame_names.clone()
+    }
+
+    /// The poses, shape (m, b, 4, 4); NaN matrices where not observed.
+    #[getter]
+    fn poses<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+        let (m, b) = (self.0.n_frames(), self.0.branches.len());
+        let mut data = Vec::with_capacity(m * b * 16);
+        for f in 0..m {
+            for k in 0..b {
+                match self.0.poses[k][f] {
+                    Some(q) => data.extend(arrays::matrix_rows(&q)),
+                    None => data.extend([f64::NAN; 16]),
+                }
+            }
+        }
+        arrays::to_py(py, data, &[m, b, 4, 4])
+    }
+
+    /// Which poses were observed, a boolean array of shape (m, b).
+    #[getter]
+    fn observed<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<bool>>> {
+        let (m, b) = (self.0.n_frames(), self.0.branches.len());
+        let flags: Vec<bool> = (0..m)
+            .flat_map(|f| (0..b).map(move |k| (f, k)))
+            .map(|(f, k)| self.0.poses[k][f].is_some())
+            .collect();
+        let arr = numpy::PyArray1::from_vec(py, flags);
+        Ok(arr.reshape(vec![m, b])?)
+    }
+
+    /// The model that generated the poses, when known (synthetic tasks).
+    #[getter]
+    fn truth_model(&self) -> Option<PyTreeModel> {
+        self.0.truth.as_ref().map(|t| PyTreeModel(t.model.clone()))
+    }
+
+    /// The joint angles that generated the poses, shape (m, r), when known.
+    #[getter]
+    fn truth_angles<'py>(&self, py: Python<'py>) -> Result<Option<Bound<'py, PyArrayDyn<f64>>>> {
+        let Some(t) = &self.0.truth else {
+            return Ok(None);
+        };
+        let r = t.model.dof();
+        let data: Vec<f64> = t.angles.iter().flatten().copied().collect();
+        Ok(Some(arrays::to_py(py, data, &[t.angles.len(), r])?))
+    }
+
+    /// The same task with a ground truth attached: the generating ``model`` and its joint
+    /// ``angles`` per frame, shape (m, r).
+    fn with_truth(&self, model: &PyTreeModel, angles: ArrayIn<'_>) -> Result<Self> {
+        let rows = arrays::rows("angles", &angles, model.0.dof())?;
+        if !rows.batched {
+            return Err(Error::value(format!(
+                "angles: expected shape (m, {}), one row per frame",
+                model.0.dof()
+            )));
+        }
+        let dof = model.0.dof().max(1);
+        let angles: Vec<Vec<f64>> = if model.0.dof() == 0 {
+            vec![Vec::new(); rows.n]
+        } else {
+            rows.data.chunks_exact(dof).map(<[f64]>::to_vec).collect()
+        };
+        let mut t = self.0.clone();
+        t.truth = Some(Truth {
+            model: model.0.clone(),
+            angles,
+        });
+        t.validate("task")?;
+        Ok(Self(t))
+    }
+
+    /// Checks the schema, counts, pose validity and truth; raises HandsynthError.
+    fn validate(&self) -> Result<()> {
+        Ok(self.0.validate("task")?)
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyTask>()
+            .map(|o| o.get().0 == self.0)
+            .unwrap_or(false)
+    }
+
+    fn __repr__(&self) -> String {
+        let seen: usize = self
+            .0
+            .poses
+            .iter()
+            .map(|b| b.iter().filter(|p| p.is_some()).count())
+            .sum();
+        format!(
+            "Task(branches={:?}, frames={}, observed={seen}/{}, pose_frame={:?}, truth={})",
+            self.0.branches,
+            self.0.n_frames(),
+            self.0.n_frames() * self.0.branches.len(),
+            frame_str(self.0.pose_frame),
+            self.0.truth.is_some()
+        )
+    }
+}
