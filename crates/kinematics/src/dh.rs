@@ -230,7 +230,7 @@ fn frame(o: &Vector3<f64>, x: &Vector3<f64>, z: &Vector3<f64>) -> DualQuat {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::{fk_branch, nominal_hand};
     use core::f64::consts::PI;
@@ -262,6 +262,10 @@ mod tests {
                     .max(max_diff(&c.fk_matrix(&qc), &poe));
             }
         }
+        eprintln!(
+            "{}: max |D-H - PoE| over {n} configurations = {worst:e} mm",
+            model.name
+        );
         assert!(worst < 1e-12 * 200.0, "max |D-H - PoE| = {worst:e}");
     }
 

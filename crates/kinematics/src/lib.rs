@@ -15,6 +15,7 @@
 pub mod dh;
 mod error;
 mod fk;
+pub mod gen;
 pub mod hand;
 mod model;
 pub mod task;
@@ -22,6 +23,9 @@ pub mod task;
 pub use dh::{branch_dh, DhChain, DhParams};
 pub use error::Error;
 pub use fk::{axes_at, chain_product, fk_all, fk_branch, joint_frames, reconfigured};
+pub use gen::{
+    generate_angles, generate_task, random_subject, rng_for, GenOptions, SubjectOptions,
+};
 pub use hand::{nominal_hand, Finger};
 pub use model::{Branch, Joint, TreeModel};
 pub use task::{PoseFrame, Task, Truth, TASK_SCHEMA};
