@@ -17,6 +17,7 @@ mod error;
 mod fk;
 pub mod gen;
 pub mod hand;
+pub mod io;
 mod model;
 pub mod task;
 

@@ -1,0 +1,434 @@
+//! URDF export and import of tree models (ROS's robot description; robot hands such as the
+//! Shadow or Allegro hand ship as URDF), through `urdf-rs`.
+//!
+//! # Export ([`model_to_urdf`])
+//! * URDF is in SI units: lengths are written in **metres** (the model's mm / 1000), angles in
+//!   radians.
+//! * Links: `base`, then one link per joint named like the joint, and one fixed `<branch>/nail`
+//!   link per branch at the tool pose. Joints are named `common/<joint>` and
+//!   `<branch>/<joint>` (as [`TreeModel::qualified_joint_names`]).
+//! * Every link frame has the base's orientation in the reference configuration and its origin
+//!   at its joint's axis point (the point nearest the previous joint's point, the first nearest
+//!   the base origin); the joint's `<axis>` is the axis direction. Forward kinematics of the
+//!   URDF equals the model's product of exponentials.
+//! * Limits are the joint limits. URDF requires `effort` and `velocity` on revolute joints:
+//!   we write 1 (N·m, rad/s) as placeholders without physical meaning.
+//! * `urdf-rs` writes a zero-mass inertial into links without one, which simulators (pybullet,
+//!   Gazebo) warn about; we write a small explicit inertial instead: 1 g, inertia
+//!   1e-9 kg·m² about each axis.
+//!
+//! # Import ([`model_from_urdf`])
+//! Any URDF whose joints form a common chain followed by serial branches: from the root link
+//! the chain is common while each link has one child joint; at the first link with several,
+//! each child subtree is a branch and must not split again. `revolute` and `continuous` joints
+//! become joints (continuous ones with limits `[−π, π]`); `fixed` joints are folded into the
+//! transforms; the leaf link of each branch is its tool (named after it, a `/nail` suffix
+//! removed). A URDF that never splits is one branch with an empty common chain. Prismatic,
+//! floating, planar and spherical joints, and `mimic` couplings, are refused: the model has no
+//! place for them.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use handsynth_dualquat::{DualQuat, Line};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+
+use crate::{Branch, Error, Joint, TreeModel};
+
+/// Metres per model unit (mm).
+const M_PER_MM: f64 = 1e-3;
+
+fn data_err(path: &Path, message: String) -> Error {
+    Error::Data {
+        context: path.display().to_string(),
+        message,
+    }
+}
+
+fn pose(xyz_mm: &Vector3<f64>, rot: &UnitQuaternion<f64>) -> urdf_rs::Pose {
+    let (r, p, y) = rot.euler_angles();
+    urdf_rs::Pose {
+        xyz: urdf_rs::Vec3([
+            xyz_mm.x * M_PER_MM,
+            xyz_mm.y * M_PER_MM,
+            xyz_mm.z * M_PER_MM,
+        ]),
+        rpy: urdf_rs::Vec3([r, p, y]),
+    }
+}
+
+fn link(name: String) -> urdf_rs::Link {
+    urdf_rs::Link {
+        name,
+        inertial: urdf_rs::Inertial {
+            origin: urdf_rs::Pose::default(),
+            mass: urdf_rs::Mass { value: 1e-3 },
+            inertia: urdf_rs::Inertia {
+                ixx: 1e-9,
+                ixy: 0.0,
+                ixz: 0.0,
+                iyy: 1e-9,
+                iyz: 0.0,
+                izz: 1e-9,
+            },
+        },
+        visual: Vec::new(),
+        collision: Vec::new(),
+    }
+}
+
+fn joint(
+    name: String,
+    kind: urdf_rs::JointType,
+    parent: &str,
+    child: &str,
+    origin: urdf_rs::Pose,
+    axis: Vector3<f64>,
+    limits: (f64, f64),
+) -> urdf_rs::Joint {
+    urdf_rs::Joint {
+        name,
+        joint_type: kind,
+        origin,
+        parent: urdf_rs::LinkName {
+            link: parent.to_string(),
+        },
+        child: urdf_rs::LinkName {
+            link: child.to_string(),
+        },
+        axis: urdf_rs::Axis {
+            xyz: urdf_rs::Vec3([axis.x, axis.y, axis.z]),
+        },
+        limit: urdf_rs::JointLimit {
+            lower: limits.0,
+            upper: limits.1,
+            effort: 1.0,
+            velocity: 1.0,
+            ..Default::default()
+        },
+        calibration: None,
+        dynamics: None,
+        mimic: None,
+        safety_controller: None,
+    }
+}
+
+/// The model as a URDF document (see the module docs).
+pub fn model_to_urdf(model: &TreeModel) -> Result<String, Error> {
+    let mut links = vec![link("base".into())];
+    let mut joints = Vec::new();
+    let id = UnitQuaternion::identity();
+    // Appends a chain hanging from (link name, link origin); returns the last.
+    let mut chain = |prefix: &str,
+                     js: &[Joint],
+                     start: (String, Vector3<f64>),
+                     links: &mut Vec<urdf_rs::Link>|
+     -> (String, Vector3<f64>) {
+        let (mut parent, mut prev) = start;
+        for j in js {
+            let p = j.axis.closest_point(&prev);
+            let name = format!("{prefix}/{}", j.name);
+            links.push(link(name.clone()));
+            joints.push(joint(
+                name.clone(),
+                urdf_rs::JointType::Revolute,
+                &parent,
+                &name,
+                pose(&(p - prev), &id),
+                *j.axis.direction(),
+                (j.lower, j.upper),
+            ));
+            parent = name;
+            prev = p;
+        }
+        (parent, prev)
+    };
+    let common_end = chain(
+        "common",
+        &model.common,
+        ("base".into(), Vector3::zeros()),
+        &mut links,
+    );
+    let mut ends = Vec::new();
+    for b in &model.branches {
+        ends.push(chain(&b.name, &b.joints, common_end.clone(), &mut links));
+    }
+    for (b, (parent, prev)) in model.branches.iter().zip(ends) {
+        let name = format!("{}/nail", b.name);
+        links.push(link(name.clone()));
+        joints.push(joint(
+            format!("{}/nail", b.name),
+            urdf_rs::JointType::Fixed,
+            &parent,
+            &name,
+            pose(&(b.tool.translation() - prev), &b.tool.rotation()),
+            Vector3::x(),
+            (0.0, 0.0),
+        ));
+    }
+    let robot = urdf_rs::Robot {
+        name: model.name.clone(),
+        version: None,
+        links,
+        joints,
+        materials: Vec::new(),
+    };
+    urdf_rs::write_to_string(&robot).map_err(|e| Error::InvalidModel(format!("URDF writer: {e}")))
+}
+
+/// A model from URDF text (see the module docs). `path` names the source in errors.
+pub fn model_from_urdf(text: &str, path: &Path) -> Result<TreeModel, Error> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| Error::Parse {
+        path: path.to_path_buf(),
+        line: 0,
+        expected: "a URDF robot description".into(),
+        found: e.to_string(),
+    })?;
+    let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    let mut is_child: HashMap<&str, &str> = HashMap::new();
+    for j in &robot.joints {
+        if let Some(other) = is_child.insert(&j.child.link, &j.name) {
+            return Err(data_err(
+                path,
+                format!(
+                    "link `{}` is the child of two joints (`{other}`, `{}`): not a tree",
+                    j.child.link, j.name
+                ),
+            ));
+        }
+        children.entry(&j.parent.link).or_default().push(j);
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !is_child.contains_key(n))
+        .collect();
+    let [root] = roots[..] else {
+        return Err(data_err(
+            path,
+            format!(
+                "expected exactly one root link, found {}: {}",
+                roots.len(),
+                roots.join(", ")
+            ),
+        ));
+    };
+
+    // Walks one step along `j`: the child's frame, and the joint if it moves.
+    let step = |frame: &DualQuat, j: &urdf_rs::Joint| -> Result<(DualQuat, Option<Joint>), Error> {
+        let xyz = Vector3::from(j.origin.xyz.0) / M_PER_MM;
+        let [r, p, y] = j.origin.rpy.0;
+        if !xyz.iter().chain(&[r, p, y]).all(|c| c.is_finite()) {
+            return Err(data_err(
+                path,
+                format!("joint `{}`: origin is not finite", j.name),
+            ));
+        }
+        let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(r, p, y));
+        let f = *frame * DualQuat::from_rotation_translation(&rot, &xyz);
+        if j.mimic.is_some() {
+            return Err(data_err(
+                path,
+                format!(
+                    "joint `{}` mimics another joint; coupled joints are not supported",
+                    j.name
+                ),
+            ));
+        }
+        let (lo, hi) = match j.joint_type {
+            urdf_rs::JointType::Fixed => return Ok((f, None)),
+            urdf_rs::JointType::Revolute => (j.limit.lower, j.limit.upper),
+            urdf_rs::JointType::Continuous => (-core::f64::consts::PI, core::f64::consts::PI),
+            ref other => {
+                return Err(data_err(
+                    path,
+                    format!(
+                        "joint `{}` is {other:?}; only revolute, continuous and fixed joints are supported",
+                        j.name
+                    ),
+                ))
+            }
+        };
+        let a = Vector3::from(j.axis.xyz.0);
+        let dir = f.transform_vector(&a);
+        let axis = Line::try_from_point_dir(&f.translation(), &dir).ok_or_else(|| {
+            data_err(
+                path,
+                format!("joint `{}`: axis {a:?} is zero or not finite", j.name),
+            )
+        })?;
+        Ok((f, Some(Joint::new(j.name.clone(), axis, lo, hi))))
+    };
+
+    // The common chain.
+    let mut common = Vec::new();
+    let mut frame = DualQuat::identity();
+    let mut at = root;
+    loop {
+        let kids = children.get(at).map_or(&[][..], Vec::as_slice);
+        if kids.len() != 1 {
+            break;
+        }
+        let (f, j) = step(&frame, kids[0])?;
+        frame = f;
+        common.extend(j);
+        at = &kids[0].child.link;
+    }
+    let split = children.get(at).map_or(&[][..], Vec::as_slice);
+    let mut branches = Vec::new();
+    if split.is_empty() {
+        // A serial chain: one branch.
+        branches.push(Branch {
+            name: branch_name(at),
+            joints: std::mem::take(&mut common),
+            tool: frame,
+        });
+    }
+    for first in split {
+        let (mut f, j) = step(&frame, first)?;
+        let mut js: Vec<Joint> = j.into_iter().collect();
+        let mut at = first.child.link.as_str();
+        loop {
+            let kids = children.get(at).map_or(&[][..], Vec::as_slice);
+            match kids {
+                [] => break,
+                [k] => {
+                    let (nf, j) = step(&f, k)?;
+                    f = nf;
+                    js.extend(j);
+                    at = &k.child.link;
+                }
+                _ => {
+                    return Err(data_err(
+                        path,
+                        format!(
+                            "link `{at}` splits a branch again; only a common chain followed by serial branches is supported"
+                        ),
+                    ))
+                }
+            }
+        }
+        branches.push(Branch {
+            name: branch_name(at),
+            joints: js,
+            tool: f,
+        });
+    }
+    // Names: strip the chain prefix our export writes.
+    for j in &mut common {
+        if let Some(s) = j.name.strip_prefix("common/") {
+            j.name = s.to_string();
+        }
+    }
+    for b in &mut branches {
+        let pre = format!("{}/", b.name);
+        for j in &mut b.joints {
+            if let Some(s) = j.name.strip_prefix(&pre) {
+                j.name = s.to_string();
+            }
+        }
+    }
+    let m = TreeModel {
+        name: robot.name.clone(),
+        common,
+        branches,
+    };
+    m.validate().map_err(|e| data_err(path, e.to_string()))?;
+    Ok(m)
+}
+
+fn branch_name(leaf: &str) -> String {
+    leaf.strip_suffix("/nail").unwrap_or(leaf).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{fk_all, nominal_hand, random_subject, rng_for, SubjectOptions};
+    use handsynth_dualquat::pose_distance;
+    use rand::Rng;
+
+    #[test]
+    fn hand_round_trips_through_urdf() {
+        let h = nominal_hand();
+        let text = model_to_urdf(&h).expect("write");
+        assert_eq!(text.matches("type=\"revolute\"").count(), 26);
+        assert_eq!(text.matches("/nail\"").count(), 5 * 3); // link, joint, child
+        assert!(!text.contains("value=\"0\""), "no zero masses");
+        let robot = urdf_rs::read_from_string(&text).expect("parses");
+        assert_eq!(robot.joints.len(), 31);
+        let nails = robot
+            .links
+            .iter()
+            .filter(|l| l.name.ends_with("/nail"))
+            .count();
+        assert_eq!(nails, 5);
+        let back = model_from_urdf(&text, Path::new("hand.urdf")).expect("read");
+        assert_eq!(back.dof(), 26);
+        assert_eq!(back.qualified_joint_names(), h.qualified_joint_names());
+        assert_eq!(back.limits(), h.limits());
+        for (a, b) in h.joints().zip(back.joints()) {
+            assert!(a.axis.angle_to(&b.axis) < 1e-12 && a.axis.distance_to(&b.axis) < 1e-9);
+            assert!(a.axis.direction().dot(b.axis.direction()) > 0.0);
+        }
+        let mut rng = rng_for(4, 0);
+        for _ in 0..100 {
+            let q: Vec<f64> = (0..26).map(|_| rng.random_range(-3.0..3.0)).collect();
+            for (x, y) in fk_all(&h, &q).iter().zip(fk_all(&back, &q)) {
+                let (ang, d) = pose_distance(x, &y);
+                assert!(ang < 1e-12 && d < 1e-9, "{ang} {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn subject_round_trips_through_urdf() {
+        let s = random_subject(
+            &nominal_hand(),
+            &SubjectOptions::default(),
+            &mut rng_for(8, 1),
+        )
+        .expect("subject");
+        let back = model_from_urdf(&model_to_urdf(&s).expect("w"), Path::new("s.urdf")).expect("r");
+        for (a, b) in s.joints().zip(back.joints()) {
+            assert!(a.axis.angle_to(&b.axis) < 1e-12 && a.axis.distance_to(&b.axis) < 1e-9);
+        }
+    }
+
+    #[test]
+    fn serial_chain_and_bad_urdfs() {
+        let serial = r#"<robot name="arm">
+          <link name="a"/><link name="b"/><link name="tip"/>
+          <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+            <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+          <joint name="j2" type="continuous"><parent link="b"/><child link="tip"/>
+            <origin xyz="0.2 0 0" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/></joint>
+        </robot>"#;
+        let m = model_from_urdf(serial, Path::new("arm.urdf")).expect("serial");
+        assert!(m.common.is_empty());
+        assert_eq!(m.branches.len(), 1);
+        assert_eq!(m.branches[0].name, "tip");
+        assert_eq!(m.dof(), 2);
+        // j2's axis: child z turned by +90° about x is -y, through (200, 0, 100) mm.
+        let a = &m.branches[0].joints[1].axis;
+        assert!((a.direction() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+        assert!(a.distance_to_point(&Vector3::new(200.0, 0.0, 100.0)) < 1e-9);
+
+        let prismatic = serial.replace("continuous", "prismatic");
+        let e = model_from_urdf(&prismatic, Path::new("arm.urdf"))
+            .expect_err("prismatic")
+            .to_string();
+        assert!(e.contains("arm.urdf") && e.contains("Prismatic"), "{e}");
+        let e = model_from_urdf("<robot name=\"x\"><link", Path::new("bad.urdf"))
+            .expect_err("truncated")
+            .to_string();
+        assert!(e.contains("bad.urdf") && e.contains("URDF"), "{e}");
+        let zero_axis =
+            serial.replace("<axis xyz=\"0 0 1\"/><limit", "<axis xyz=\"0 0 0\"/><limit");
+        let e = model_from_urdf(&zero_axis, Path::new("arm.urdf"))
+            .expect_err("zero")
+            .to_string();
+        assert!(e.contains("`j1`: axis"), "{e}");
+    }
+}
