@@ -1,0 +1,84 @@
+//! The hybrid genetic algorithm of thesis §5.3.2-5.3.3 and App. B: a global search over real
+//! vectors, each individual optionally moved to its local minimum before it is ranked.
+//!
+//! The engine is generic over a [`GaProblem`]; [`MechanismGa`] adapts it to the design
+//! equations of any tree.
+//!
+//! # Determinism
+//! Every random draw comes from a ChaCha8 stream seeded by `(seed, generation, island, purpose)`
+//! and the breeding of a generation is sequential; only the evaluation (error and local
+//! search, pure functions of one individual) runs in parallel, and its results are gathered
+//! in order. A run is therefore bit-identical whatever the number of threads, and a run
+//! resumed from a checkpoint continues exactly as if it had not stopped.
+
+mod archive;
+mod engine;
+mod mechanism;
+mod options;
+mod state;
+
+pub use archive::{Archive, ArchivedSolution};
+pub use engine::{run, GaObserver, GaOutcome, GaTermination};
+pub use mechanism::{MechanismGa, RandomBox};
+pub use options::{FitnessMode, GaOptions, Variant};
+pub use state::{GaState, GenerationStats, Individual, CHECKPOINT_SCHEMA};
+
+use core::ops::Range;
+use rand_chacha::ChaCha8Rng;
+
+/// What the GA needs to know of a problem.
+///
+/// Implementations must be pure: the same input gives the same output, on any thread.
+pub trait GaProblem: Sync {
+    /// Length of an individual's vector.
+    fn dim(&self) -> usize;
+
+    /// The chromosomes: ranges of the vector that crossover swaps and mutation perturbs as a
+    /// whole (thesis App. B.1: one per joint axis, one per joint's angles across frames).
+    fn chromosomes(&self) -> Vec<Range<usize>>;
+
+    /// A random individual (the initial population).
+    fn random_individual(&self, rng: &mut ChaCha8Rng) -> Vec<f64>;
+
+    /// The summed error of eq. (5.7); 0 at an exact solution.
+    fn error(&self, x: &[f64]) -> f64;
+
+    /// Moves `x` towards its local minimum with at most `max_iterations` iterations and returns
+    /// its error (the hybrid, thesis §5.3.3). The default does nothing.
+    fn local_search(&self, x: &mut Vec<f64>, max_iterations: usize) -> f64 {
+        let _ = max_iterations;
+        self.error(x)
+    }
+
+    /// Puts `x` back on the problem's manifold after crossover or mutation (e.g. renormalises
+    /// Plücker lines). The default does nothing.
+    fn repair(&self, x: &mut [f64]) {
+        let _ = x;
+    }
+
+    /// The standard deviation of a mutation of chromosome `c` (default 1).
+    fn mutation_scale(&self, c: usize) -> f64 {
+        let _ = c;
+        1.0
+    }
+
+    /// A distance between two solutions used to tell distinct solutions apart in the archive
+    /// (for mechanisms: the largest axis distance). Default: the largest component difference.
+    fn solution_distance(&self, a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A seeded generator for tests.
+    pub fn rng(seed: u64) -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(seed)
+    }
+}
