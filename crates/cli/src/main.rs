@@ -37,11 +37,15 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     Model(cmd::model::Args),
+    GenData(cmd::gen_data::Args),
+    Inspect(cmd::inspect::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Model(a) => cmd::model::run(a),
+        Command::GenData(a) => cmd::gen_data::run(a),
+        Command::Inspect(a) => cmd::inspect::run(a),
     }
 }
 

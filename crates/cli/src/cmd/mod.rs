@@ -5,6 +5,8 @@ use std::path::Path;
 
 use anyhow::Context;
 
+pub mod gen_data;
+pub mod inspect;
 pub mod model;
 
 /// Writes `text` to `path`, or to standard output when `path` is `None`. A closed pipe on

@@ -1,0 +1,204 @@
+//! Runs the `handsynth` binary: model, gen-data, inspect.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn hs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_handsynth"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = hs(args);
+    assert!(
+        o.status.success(),
+        "handsynth {args:?} failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Runs a command that must fail; returns stderr.
+fn fails(args: &[&str]) -> String {
+    let o = hs(args);
+    assert_eq!(o.status.code(), Some(1), "handsynth {args:?} should exit 1");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn help_reads_like_a_manual() {
+    for cmd in ["model", "gen-data", "inspect"] {
+        let h = ok(&[cmd, "--help"]);
+        assert!(
+            h.contains("EXAMPLES:") && h.contains(&format!("handsynth {cmd}")),
+            "{h}"
+        );
+        assert!(h.len() > 800, "{cmd} --help is too short");
+    }
+    assert!(ok(&["--help"]).contains("EXAMPLES:"));
+}
+
+#[test]
+fn gen_data_thesis_writes_the_seven_files_and_inspects() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("thesis40");
+    ok(&[
+        "gen-data",
+        "--poses",
+        "40",
+        "--zero",
+        "--format",
+        "thesis",
+        "-o",
+        s(&out),
+    ]);
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "anglesTest.txt",
+            "axes.txt",
+            "fourthFK.txt",
+            "indexFK.txt",
+            "middleFK.txt",
+            "thirdFK.txt",
+            "thumbFK.txt"
+        ]
+    );
+    let angles = std::fs::read_to_string(out.join("anglesTest.txt")).expect("angles");
+    assert_eq!(angles.lines().count(), 26);
+    assert!(angles.lines().all(|l| l.split(',').count() == 40));
+    assert_eq!(
+        std::fs::read_to_string(out.join("indexFK.txt"))
+            .expect("fk")
+            .lines()
+            .count(),
+        40
+    );
+    let info = ok(&["inspect", s(&out)]);
+    assert!(info.contains("frames: 40"), "{info}");
+    assert!(
+        info.contains("thumb") && info.contains("26 joints"),
+        "{info}"
+    );
+    assert!(
+        info.contains("common chain: 3 joints (FE, AA, PS)"),
+        "{info}"
+    );
+}
+
+#[test]
+fn gen_data_json_subject_is_deterministic_and_inspects() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let a = dir.path().join("a/task.json");
+    let b = dir.path().join("b.json");
+    let c = dir.path().join("c.json");
+    ok(&[
+        "gen-data",
+        "--subject",
+        "--poses",
+        "30",
+        "--seed",
+        "5",
+        "-o",
+        s(&a),
+    ]);
+    ok(&[
+        "gen-data",
+        "--subject",
+        "--poses",
+        "30",
+        "--seed",
+        "5",
+        "-o",
+        s(&b),
+    ]);
+    ok(&[
+        "gen-data",
+        "--subject",
+        "--poses",
+        "30",
+        "--seed",
+        "6",
+        "-o",
+        s(&c),
+    ]);
+    let (ta, tb, tc) = (
+        std::fs::read_to_string(&a).expect("a"),
+        std::fs::read_to_string(&b).expect("b"),
+        std::fs::read_to_string(&c).expect("c"),
+    );
+    assert_eq!(ta, tb);
+    assert_ne!(ta, tc);
+    assert!(ta.contains("\"schema\": \"handsynth.task/1\"") && ta.contains("\"truth\""));
+    let info = ok(&["inspect", s(&a)]);
+    assert!(
+        info.contains("frames: 30") && info.contains("ground truth: yes"),
+        "{info}"
+    );
+    // The subject is the task's truth and prints as a model.
+    let dh = ok(&["model", s(&a), "--format", "dh"]);
+    assert!(dh.contains("[index]") && dh.contains("common/FE"), "{dh}");
+}
+
+#[test]
+fn model_formats_round_trip() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let urdf = dir.path().join("hand.urdf");
+    let json = dir.path().join("hand.json");
+    ok(&["model", "--format", "urdf", "-o", s(&urdf)]);
+    let text = std::fs::read_to_string(&urdf).expect("urdf");
+    assert_eq!(text.matches("type=\"revolute\"").count(), 26);
+    ok(&["model", s(&urdf), "-o", s(&json)]);
+    let from_urdf = std::fs::read_to_string(&json).expect("json");
+    assert!(from_urdf.contains("handsynth.model/1") && from_urdf.contains("\"dof\": 26"));
+    let again = ok(&["model", s(&json)]);
+    assert_eq!(again, from_urdf);
+    let dh = ok(&["model", "--format", "dh"]);
+    assert_eq!(dh.matches("\n[").count(), 5);
+}
+
+#[test]
+fn bad_data_exits_1_with_a_located_message() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("t");
+    ok(&[
+        "gen-data",
+        "--poses",
+        "5",
+        "--format",
+        "thesis",
+        "-o",
+        s(&out),
+    ]);
+    let fk = out.join("middleFK.txt");
+    let text = std::fs::read_to_string(&fk).expect("fk");
+    std::fs::write(&fk, text.replacen("{{", "{{NaN, ", 1)).expect("write");
+    let e = fails(&["inspect", s(&out)]);
+    assert!(
+        e.contains("middleFK.txt:1") && e.contains("finite number"),
+        "{e}"
+    );
+
+    let j = dir.path().join("t.json");
+    ok(&["gen-data", "--poses", "5", "-o", s(&j)]);
+    let text = std::fs::read_to_string(&j).expect("json");
+    std::fs::write(&j, &text[..text.len() / 3]).expect("write");
+    let e = fails(&["inspect", s(&j)]);
+    assert!(e.contains("t.json") && e.contains("line"), "{e}");
+
+    let e = fails(&["inspect", s(&dir.path().join("missing"))]);
+    assert!(e.contains("no such file"), "{e}");
+    let e = fails(&["gen-data", "--poses", "0", "-o", s(&j)]);
+    assert!(e.contains("--poses"), "{e}");
+}
