@@ -1,0 +1,49 @@
+//! Must-show 1: recovery of random generic subjects from the nominal hand.
+//! `cargo run --release -p handsynth-synth --example recovery -- [M] [SUBJECTS] [camera]`
+#[path = "../tests/support/mod.rs"]
+mod support;
+
+use handsynth_kinematics::nominal_hand;
+use handsynth_synth::{solve, Control, SolveOptions};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let m: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(27);
+    let n: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let camera = args.iter().any(|a| a == "camera");
+    let opts = SolveOptions::default();
+    let mut ok = 0;
+    let mut times = Vec::new();
+    for s in 0..n {
+        let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
+        let q = support::angles(&subj, m, 2000 + s);
+        let mut task = support::task(&subj, &q);
+        if camera {
+            task = support::in_camera(&task, 3000 + s);
+        }
+        let sol = match solve(&task, &nominal_hand(), &opts, &mut |_| Control::Continue) {
+            Ok(s) => s,
+            Err(e) => {
+                println!("subject {s}: error {e}");
+                continue;
+            }
+        };
+        let (ed, ep) = support::max_errors(&sol, &task);
+        let rec = ed < 1e-6 && ep < 1e-6;
+        ok += rec as usize;
+        times.push(sol.seconds);
+        println!(
+            "subject {s}: recovered {rec} dir {ed:.2e} rad pos {ep:.2e} mm  rms {:.2e} mm  init rms {:.2} mm  attempts {} runs {:?} time {:.3} s rank {}/{}",
+            sol.rms.0,
+            sol.initial.rms_position,
+            sol.attempts,
+            sol.runs.iter().map(|r| (r.iterations, format!("{:?}", r.termination))).collect::<Vec<_>>(),
+            sol.seconds,
+            sol.identifiability.rank,
+            sol.identifiability.parameters,
+        );
+    }
+    times.sort_by(f64::total_cmp);
+    let med = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    println!("m = {m}: recovered {ok} / {n}, median time {med:.3} s");
+}

@@ -1,0 +1,38 @@
+//! Dimensional kinematic synthesis (thesis chapters 4-5): fit the joint axes of a tree of
+//! revolute joints to measured nail poses.
+//!
+//! * [`dims`]: system dimensions, minimal frames, Bézout bound (thesis §5.2, Table 5.2).
+//! * [`Problem`]: the design equations (thesis eqs. 4.29, 5.6) as a least-squares problem,
+//!   its residual and analytic Jacobian (conventions in the [`problem`] module docs).
+//! * [`levenberg_marquardt`]: structured LM (Schur complement over the per-frame angles),
+//!   a dense path, and a finite-difference/dense-QR path reproducing the thesis's MINPACK.
+//! * [`initialise`]: base transform, marker mountings and angles by inverse kinematics.
+//! * [`solve`]: the default strategy (initialisation, relaxed prior, restarts) and the
+//!   quality report (errors against a truth, predicted standard deviations, undetermined
+//!   parameters).
+//!
+//! * [`ga`]: the hybrid genetic algorithm (thesis §5.3.2-5.4, App. B), resumable and
+//!   deterministic whatever the thread count.
+//!
+//! Units: mm and radians. Joint order: the model's global order (common, then branches).
+//! No printing: progress goes to the caller's observer.
+
+#![deny(missing_docs)]
+
+pub mod dims;
+mod error;
+pub mod ga;
+pub mod init;
+mod lm;
+pub mod problem;
+pub mod quality;
+mod solve;
+
+pub use error::Error;
+pub use init::{initialise, Initial};
+pub use lm::{
+    levenberg_marquardt, Control, Iteration, JacobianMode, LinearSolver, LmOptions, LmSummary,
+    Termination,
+};
+pub use problem::{Axis, Prior, Problem, State};
+pub use solve::{solve, Solution, SolveOptions, Stage};

@@ -1,0 +1,766 @@
+//! Levenberg-Marquardt on the design equations, three ways:
+//!
+//! * **Schur** (default): the angles of frame `j` touch only frame `j`'s residuals, so the
+//!   normal equations are an arrow matrix `[U W; Wᵀ V]` with `V` block diagonal (one
+//!   `r × r` block per frame). Each frame's block is factored (Cholesky) and eliminated, as
+//!   bundle adjusters do; the reduced system `S = U − Σ_j W_j V_j⁻¹ W_jᵀ` for the `4 r` axis
+//!   parameters is solved with faer (Cholesky). Frames are processed in parallel with rayon.
+//!   One iteration costs `O(m r³)`: linear in the number of frames.
+//! * **Dense**: the same analytic normal equations assembled whole and factored by faer;
+//!   for validation.
+//! * **Finite differences + dense QR** (`JacobianMode::FiniteDifference`): a forward
+//!   difference Jacobian (one residual evaluation per unknown) and a QR factorisation of the
+//!   damped least-squares system, as the thesis's MINPACK solver (`lmdif`) does; `O(m²)`
+//!   evaluations and `O(m³)` algebra per iteration, for comparison only.
+//!
+//! Damping is Marquardt's (λ times the diagonal of `JᵀJ`, floored), updated by Nielsen's
+//! rule from the gain ratio. The iteration stops on the options of thesis App. D.1.1:
+//! tolerance `-t` (relative reduction of the cost and relative step) and iteration limit `-I`.
+
+use std::time::Instant;
+
+use faer::linalg::solvers::{Solve, SolveLstsq};
+use faer::{Mat, Side};
+use handsynth_dualquat::nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::problem::{Prior, Problem, State};
+use crate::Error;
+
+/// How the Jacobian is obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum JacobianMode {
+    /// Exact derivatives (problem module docs).
+    #[default]
+    Analytic,
+    /// Forward differences, one residual evaluation per unknown (MINPACK `lmdif`).
+    #[serde(rename = "fd")]
+    FiniteDifference,
+}
+
+/// How the damped normal equations are solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LinearSolver {
+    /// Eliminate the per-frame angles (Schur complement), solve the reduced axis system.
+    #[default]
+    Schur,
+    /// The whole system at once (Cholesky of `JᵀJ + λD`; with finite differences a QR of the
+    /// damped Jacobian, as MINPACK).
+    Dense,
+}
+
+/// Options of one Levenberg-Marquardt run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LmOptions {
+    /// `-t`: stop when the relative reduction of the cost (actual and predicted) or the
+    /// relative step is below this.
+    pub tolerance: f64,
+    /// `-I`: iteration limit.
+    pub max_iterations: usize,
+    /// Jacobian.
+    pub jacobian: JacobianMode,
+    /// Linear solver.
+    pub linear: LinearSolver,
+    /// Initial damping factor λ (relative to the diagonal).
+    pub initial_lambda: f64,
+    /// Stop when the cost (½ Σ r², mm²) falls below this.
+    pub cost_floor: f64,
+}
+
+impl Default for LmOptions {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-10,
+            max_iterations: 200,
+            jacobian: JacobianMode::Analytic,
+            linear: LinearSolver::Schur,
+            initial_lambda: 1e-3,
+            cost_floor: 1e-24,
+        }
+    }
+}
+
+impl LmOptions {
+    /// The thesis's MINPACK settings: finite differences, dense QR, MINPACK's default
+    /// tolerance `sqrt(ε) ≈ 1.49e-8` and `100 (n + 1)` evaluations (here as iterations).
+    pub fn thesis() -> Self {
+        Self {
+            tolerance: 1.49012e-8,
+            max_iterations: 100,
+            jacobian: JacobianMode::FiniteDifference,
+            linear: LinearSolver::Dense,
+            ..Self::default()
+        }
+    }
+
+    /// Checks the numbers.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
+            return Err(Error::InvalidOptions(format!(
+                "tolerance must be in (0, 1), got {}",
+                self.tolerance
+            )));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::InvalidOptions(
+                "the iteration limit must be at least 1".into(),
+            ));
+        }
+        if !(self.initial_lambda > 0.0 && self.initial_lambda.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "initial damping must be positive, got {}",
+                self.initial_lambda
+            )));
+        }
+        if !(self.cost_floor >= 0.0) {
+            return Err(Error::InvalidOptions(format!(
+                "cost floor must be non-negative, got {}",
+                self.cost_floor
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Why a run stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The cost fell below `cost_floor` (an exact solution).
+    SmallCost,
+    /// Relative reduction of the cost below the tolerance.
+    SmallReduction,
+    /// Relative step below the tolerance.
+    SmallStep,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// No step reduced the cost even with very large damping.
+    Stalled,
+    /// The observer asked to stop.
+    Stopped,
+}
+
+impl Termination {
+    /// True for the outcomes that mean "at a minimum".
+    pub fn converged(self) -> bool {
+        matches!(
+            self,
+            Termination::SmallCost | Termination::SmallReduction | Termination::SmallStep
+        )
+    }
+}
+
+/// One iteration, as passed to the observer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Iteration {
+    /// Iteration number (1-based).
+    pub iteration: usize,
+    /// Cost `½ Σ r²` after the iteration.
+    pub cost: f64,
+    /// Damping after the iteration.
+    pub lambda: f64,
+    /// Norm of the accepted step (0 when rejected).
+    pub step_norm: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+    /// Seconds since the start of the run.
+    pub seconds: f64,
+}
+
+/// What the observer tells the solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    /// Go on.
+    Continue,
+    /// Stop now, keeping the best state so far.
+    Stop,
+}
+
+/// The outcome of one run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LmSummary {
+    /// Iterations done.
+    pub iterations: usize,
+    /// Cost at the start.
+    pub initial_cost: f64,
+    /// Cost at the end.
+    pub final_cost: f64,
+    /// Why it stopped.
+    pub termination: Termination,
+    /// Wall time, s.
+    pub seconds: f64,
+    /// Every iteration.
+    pub history: Vec<Iteration>,
+}
+
+/// Per-frame normal equation blocks.
+struct FrameSys {
+    v: DMatrix<f64>,
+    w: DMatrix<f64>,
+    gt: DVector<f64>,
+}
+
+/// The normal equations `JᵀJ`, `Jᵀr` in arrow form.
+pub(crate) struct Normal {
+    frames: Vec<FrameSys>,
+    pub(crate) u: DMatrix<f64>,
+    gl: DVector<f64>,
+}
+
+fn diag_floor(d: f64, max: f64) -> f64 {
+    d.max(1e-12 * max.max(1.0))
+}
+
+impl Problem {
+    /// Assembles the normal equations (analytic Jacobian) at `st`.
+    pub(crate) fn normal(&self, st: &State, prior: Option<&Prior>) -> Normal {
+        let r = self.n_joints();
+        let nl = 4 * self.n_free();
+        let f_count = self.n_frames - 1;
+        let per_frame: Vec<(FrameSys, DMatrix<f64>, DVector<f64>)> = (0..f_count)
+            .into_par_iter()
+            .map(|f| {
+                let mut v = DMatrix::zeros(r, r);
+                let mut w = DMatrix::zeros(nl, r);
+                let mut gt = DVector::zeros(r);
+                let mut u = DMatrix::zeros(nl, nl);
+                let mut gl = DVector::zeros(nl);
+                for k in 0..self.n_branches() {
+                    let Some(b) = self.block(st, f, k, true) else {
+                        continue;
+                    };
+                    let chain = &self.chains[k];
+                    // Column lists for this block.
+                    let cols: Vec<(usize, usize, usize)> = chain
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(c, &i)| self.axis_col[i].map(|ac| (c, i, ac)))
+                        .collect();
+                    for (ca, &ia) in chain.iter().enumerate() {
+                        let ja = &b.jt[ca];
+                        gt[ia] += dot6(ja, &b.r);
+                        for (cb, &ib) in chain.iter().enumerate() {
+                            v[(ia, ib)] += dot6(ja, &b.jt[cb]);
+                        }
+                        for &(c, _, ac) in &cols {
+                            for a in 0..4 {
+                                w[(4 * ac + a, ia)] += dot6(&b.jl[c][a], ja);
+                            }
+                        }
+                    }
+                    for &(c, _, ac) in &cols {
+                        for a in 0..4 {
+                            let x = &b.jl[c][a];
+                            gl[4 * ac + a] += dot6(x, &b.r);
+                            for &(c2, _, ac2) in &cols {
+                                for a2 in 0..4 {
+                                    u[(4 * ac + a, 4 * ac2 + a2)] += dot6(x, &b.jl[c2][a2]);
+                                }
+                            }
+                        }
+                    }
+                }
+                if let Some((t, wt)) = &self.angle_prior {
+                    for i in 0..r {
+                        v[(i, i)] += wt;
+                        gt[i] += wt * (st.angles[f][i] - t[i]);
+                    }
+                }
+                (FrameSys { v, w, gt }, u, gl)
+            })
+            .collect();
+        let mut u = DMatrix::zeros(nl, nl);
+        let mut gl = DVector::zeros(nl);
+        let mut frames = Vec::with_capacity(f_count);
+        for (fs, uf, gf) in per_frame {
+            u += uf;
+            gl += gf;
+            frames.push(fs);
+        }
+        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+            for i in 0..r {
+                let Some(ac) = self.axis_col[i] else { continue };
+                let (res, j) = self.prior_block(st, p, i);
+                for a in 0..4 {
+                    gl[4 * ac + a] += dot6(&j[a], &res);
+                    for a2 in 0..4 {
+                        u[(4 * ac + a, 4 * ac + a2)] += dot6(&j[a], &j[a2]);
+                    }
+                }
+            }
+        }
+        Normal { frames, u, gl }
+    }
+
+    /// The damped step `(δ_axes, δ_angles per frame)` and the predicted reduction of the
+    /// cost, by the Schur complement. `None` when the reduced system is not positive definite.
+    fn schur_step(&self, n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+        let nl = n.u.nrows();
+        let r = self.n_joints();
+        let elim: Vec<_> = n
+            .frames
+            .par_iter()
+            .map(|fs| {
+                let mut vd = fs.v.clone();
+                let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+                for i in 0..r {
+                    vd[(i, i)] += lambda * diag_floor(fs.v[(i, i)], max);
+                }
+                let ch = vd.cholesky()?;
+                let y = ch.solve(&fs.w.transpose());
+                let z = &fs.w * &y;
+                let zg = &fs.w * ch.solve(&fs.gt);
+                Some((ch, z, zg))
+            })
+            .collect::<Option<Vec<_>>>()?;
+        let umax = (0..nl).map(|i| n.u[(i, i)]).fold(0.0, f64::max);
+        let mut s = Mat::<f64>::zeros(nl, nl);
+        let mut b = Mat::<f64>::zeros(nl, 1);
+        for i in 0..nl {
+            for j in 0..nl {
+                s[(i, j)] = n.u[(i, j)];
+            }
+            s[(i, i)] += lambda * diag_floor(n.u[(i, i)], umax);
+            b[(i, 0)] = -n.gl[i];
+        }
+        for (_, z, zg) in &elim {
+            for i in 0..nl {
+                for j in 0..nl {
+                    s[(i, j)] -= z[(i, j)];
+                }
+                b[(i, 0)] += zg[i];
+            }
+        }
+        let dl: Vec<f64> = if nl > 0 {
+            let llt = s.llt(Side::Lower).ok()?;
+            let x = llt.solve(&b);
+            (0..nl).map(|i| x[(i, 0)]).collect()
+        } else {
+            Vec::new()
+        };
+        let dlv = DVector::from_column_slice(&dl);
+        let dt: Vec<Vec<f64>> = elim
+            .par_iter()
+            .zip(&n.frames)
+            .map(|((ch, _, _), fs)| {
+                let rhs = -(&fs.gt + fs.w.transpose() * &dlv);
+                ch.solve(&rhs).as_slice().to_vec()
+            })
+            .collect();
+        if !dl.iter().chain(dt.iter().flatten()).all(|x| x.is_finite()) {
+            return None;
+        }
+        // Predicted reduction ½ δᵀ(λ D δ − g).
+        let mut pred = 0.0;
+        for i in 0..nl {
+            pred += dl[i] * (lambda * diag_floor(n.u[(i, i)], umax) * dl[i] - n.gl[i]);
+        }
+        for (fs, d) in n.frames.iter().zip(&dt) {
+            let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+            for i in 0..r {
+                pred += d[i] * (lambda * diag_floor(fs.v[(i, i)], max) * d[i] - fs.gt[i]);
+            }
+        }
+        Some((dl, dt, 0.5 * pred))
+    }
+
+    /// The same step from the whole system (validation path).
+    fn dense_step(&self, n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+        let nl = n.u.nrows();
+        let r = self.n_joints();
+        let fc = n.frames.len();
+        let dim = nl + fc * r;
+        let mut a = Mat::<f64>::zeros(dim, dim);
+        let mut g = vec![0.0; dim];
+        let mut dg = vec![0.0; dim];
+        let umax = (0..nl).map(|i| n.u[(i, i)]).fold(0.0, f64::max);
+        for i in 0..nl {
+            for j in 0..nl {
+                a[(i, j)] = n.u[(i, j)];
+            }
+            dg[i] = diag_floor(n.u[(i, i)], umax);
+            g[i] = n.gl[i];
+        }
+        for (f, fs) in n.frames.iter().enumerate() {
+            let o = nl + f * r;
+            let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+            for i in 0..r {
+                for j in 0..r {
+                    a[(o + i, o + j)] = fs.v[(i, j)];
+                }
+                for l in 0..nl {
+                    a[(l, o + i)] = fs.w[(l, i)];
+                    a[(o + i, l)] = fs.w[(l, i)];
+                }
+                dg[o + i] = diag_floor(fs.v[(i, i)], max);
+                g[o + i] = fs.gt[i];
+            }
+        }
+        let mut b = Mat::<f64>::zeros(dim, 1);
+        for i in 0..dim {
+            a[(i, i)] += lambda * dg[i];
+            b[(i, 0)] = -g[i];
+        }
+        let x = a.llt(Side::Lower).ok()?.solve(&b);
+        let d: Vec<f64> = (0..dim).map(|i| x[(i, 0)]).collect();
+        if !d.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let pred: f64 = 0.5
+            * (0..dim)
+                .map(|i| d[i] * (lambda * dg[i] * d[i] - g[i]))
+                .sum::<f64>();
+        let dl = d[..nl].to_vec();
+        let dt = (0..fc)
+            .map(|f| d[nl + f * r..nl + (f + 1) * r].to_vec())
+            .collect();
+        Some((dl, dt, pred))
+    }
+
+    /// All residuals as one vector (data blocks in frame-major order, missing blocks as
+    /// zeros, then the prior rows).
+    pub(crate) fn residual_vector(&self, st: &State, prior: Option<&Prior>) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.rows_per_frame() * (self.n_frames - 1));
+        for f in 0..self.n_frames - 1 {
+            for k in 0..self.n_branches() {
+                match self.block(st, f, k, false) {
+                    Some(b) => out.extend_from_slice(&b.r),
+                    None => out.extend_from_slice(&[0.0; 6]),
+                }
+            }
+        }
+        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+            for i in 0..self.n_joints() {
+                if self.free[i] {
+                    out.extend_from_slice(&self.prior_block(st, p, i).0);
+                }
+            }
+        }
+        if let Some((t, w)) = &self.angle_prior {
+            for a in &st.angles {
+                out.extend(a.iter().zip(t).map(|(x, y)| w.sqrt() * (x - y)));
+            }
+        }
+        out
+    }
+
+    fn split_step(&self, x: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let nl = 4 * self.n_free();
+        let r = self.n_joints();
+        let dl = x[..nl].to_vec();
+        let dt = (0..self.n_frames - 1)
+            .map(|f| x[nl + f * r..nl + (f + 1) * r].to_vec())
+            .collect();
+        (dl, dt)
+    }
+
+    /// The forward-difference Jacobian (rows: [`Problem::residual_vector`], columns: 4 per
+    /// free axis then `r` per frame), as MINPACK's `fdjac2`.
+    pub(crate) fn fd_jacobian(&self, st: &State, prior: Option<&Prior>) -> (Vec<f64>, Mat<f64>) {
+        let r0 = self.residual_vector(st, prior);
+        let nvar = 4 * self.n_free() + self.n_joints() * (self.n_frames - 1);
+        let h = f64::EPSILON.sqrt();
+        let cols: Vec<Vec<f64>> = (0..nvar)
+            .into_par_iter()
+            .map(|c| {
+                let mut x = vec![0.0; nvar];
+                x[c] = h;
+                let (dl, dt) = self.split_step(&x);
+                let s = self.retract(st, &dl, &dt);
+                let r1 = self.residual_vector(&s, prior);
+                r1.iter().zip(&r0).map(|(a, b)| (a - b) / h).collect()
+            })
+            .collect();
+        let mut j = Mat::<f64>::zeros(r0.len(), nvar);
+        for (c, col) in cols.iter().enumerate() {
+            for (i, v) in col.iter().enumerate() {
+                j[(i, c)] = *v;
+            }
+        }
+        (r0, j)
+    }
+
+    /// The MINPACK-style step: least squares on `[J; √λ D] δ = [−r; 0]` by QR.
+    fn qr_step(
+        &self,
+        r0: &[f64],
+        j: &Mat<f64>,
+        lambda: f64,
+    ) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+        let (nr, nv) = (j.nrows(), j.ncols());
+        let mut a = Mat::<f64>::zeros(nr + nv, nv);
+        let mut b = Mat::<f64>::zeros(nr + nv, 1);
+        let mut dg = vec![0.0; nv];
+        for c in 0..nv {
+            let mut s = 0.0;
+            for i in 0..nr {
+                a[(i, c)] = j[(i, c)];
+                s += j[(i, c)] * j[(i, c)];
+            }
+            dg[c] = s;
+        }
+        let max = dg.iter().copied().fold(0.0, f64::max);
+        for c in 0..nv {
+            a[(nr + c, c)] = (lambda * diag_floor(dg[c], max)).sqrt();
+        }
+        for i in 0..nr {
+            b[(i, 0)] = -r0[i];
+        }
+        let x = a.qr().solve_lstsq(&b);
+        let d: Vec<f64> = (0..nv).map(|i| x[(i, 0)]).collect();
+        if !d.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        // Predicted reduction from the linear model: ½(‖r‖² − ‖r + J δ‖²).
+        let mut lin = 0.0;
+        for i in 0..nr {
+            let mut v = r0[i];
+            for c in 0..nv {
+                v += j[(i, c)] * d[c];
+            }
+            lin += v * v;
+        }
+        let r2: f64 = r0.iter().map(|v| v * v).sum();
+        let (dl, dt) = self.split_step(&d);
+        Some((dl, dt, 0.5 * (r2 - lin)))
+    }
+}
+
+fn dot6(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+}
+
+fn state_norm(st: &State) -> f64 {
+    let mut s = 0.0;
+    for a in &st.axes {
+        s += a.point.norm_squared() + 1.0;
+    }
+    for f in &st.angles {
+        s += f.iter().map(|x| x * x).sum::<f64>();
+    }
+    s.sqrt()
+}
+
+/// Runs Levenberg-Marquardt from `st`. `observer` sees every iteration and may stop the run;
+/// the best state so far is returned either way.
+pub fn levenberg_marquardt(
+    problem: &Problem,
+    st: State,
+    prior: Option<&Prior>,
+    opts: &LmOptions,
+    observer: &mut dyn FnMut(&Iteration) -> Control,
+) -> Result<(State, LmSummary), Error> {
+    opts.validate()?;
+    let start = Instant::now();
+    let mut st = st;
+    let mut cost = problem.cost(&st, prior);
+    if !cost.is_finite() {
+        return Err(Error::Numerical(
+            "the initial cost is not finite (degenerate poses or axes)".into(),
+        ));
+    }
+    let initial_cost = cost;
+    let mut lambda = opts.initial_lambda;
+    let mut nu = 2.0;
+    let mut history = Vec::new();
+    let mut termination = Termination::MaxIterations;
+    let mut it = 0;
+    let mut need_jac = true;
+    let mut normal = None;
+    let mut fd: Option<(Vec<f64>, Mat<f64>)> = None;
+    while it < opts.max_iterations {
+        if cost <= opts.cost_floor {
+            termination = Termination::SmallCost;
+            break;
+        }
+        if need_jac {
+            match opts.jacobian {
+                JacobianMode::Analytic => normal = Some(problem.normal(&st, prior)),
+                JacobianMode::FiniteDifference => fd = Some(problem.fd_jacobian(&st, prior)),
+            }
+            need_jac = false;
+        }
+        it += 1;
+        let step = match (opts.jacobian, opts.linear) {
+            (JacobianMode::Analytic, LinearSolver::Schur) => normal
+                .as_ref()
+                .and_then(|n| problem.schur_step(n, lambda)),
+            (JacobianMode::Analytic, LinearSolver::Dense) => normal
+                .as_ref()
+                .and_then(|n| problem.dense_step(n, lambda)),
+            (JacobianMode::FiniteDifference, LinearSolver::Dense) => fd
+                .as_ref()
+                .and_then(|(r0, j)| problem.qr_step(r0, j, lambda)),
+            (JacobianMode::FiniteDifference, LinearSolver::Schur) => {
+                return Err(Error::InvalidOptions(
+                    "the finite-difference Jacobian is only available with the dense solver (--jacobian fd --linear dense)".into(),
+                ))
+            }
+        };
+        let mut rec = Iteration {
+            iteration: it,
+            cost,
+            lambda,
+            step_norm: 0.0,
+            accepted: false,
+            seconds: 0.0,
+        };
+        let mut stop_reason = None;
+        match step {
+            Some((dl, dt, pred)) => {
+                let cand = problem.retract(&st, &dl, &dt);
+                let c_new = problem.cost(&cand, prior);
+                let rho = if pred > 0.0 {
+                    (cost - c_new) / pred
+                } else {
+                    -1.0
+                };
+                let step_norm = dl
+                    .iter()
+                    .chain(dt.iter().flatten())
+                    .map(|x| x * x)
+                    .sum::<f64>()
+                    .sqrt();
+                if c_new.is_finite() && c_new < cost && rho > 0.0 {
+                    let rel = (cost - c_new) / cost;
+                    let rel_pred = pred / cost;
+                    st = cand;
+                    cost = c_new;
+                    lambda *= (1.0_f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    lambda = lambda.max(1e-15);
+                    nu = 2.0;
+                    need_jac = true;
+                    rec.accepted = true;
+                    rec.step_norm = step_norm;
+                    if cost <= opts.cost_floor {
+                        stop_reason = Some(Termination::SmallCost);
+                    } else if rel <= opts.tolerance && rel_pred <= opts.tolerance {
+                        stop_reason = Some(Termination::SmallReduction);
+                    } else if step_norm <= opts.tolerance * (1.0 + state_norm(&st)) {
+                        stop_reason = Some(Termination::SmallStep);
+                    }
+                } else {
+                    lambda *= nu;
+                    nu *= 2.0;
+                    if step_norm <= opts.tolerance * (1.0 + state_norm(&st)) {
+                        stop_reason = Some(Termination::SmallStep);
+                    }
+                }
+            }
+            None => {
+                lambda *= nu;
+                nu *= 2.0;
+            }
+        }
+        if lambda > 1e16 && stop_reason.is_none() {
+            stop_reason = Some(Termination::Stalled);
+        }
+        rec.cost = cost;
+        rec.lambda = lambda;
+        rec.seconds = start.elapsed().as_secs_f64();
+        let ctl = observer(&rec);
+        history.push(rec);
+        if let Some(t) = stop_reason {
+            termination = t;
+            break;
+        }
+        if ctl == Control::Stop {
+            termination = Termination::Stopped;
+            break;
+        }
+    }
+    if it == 0 && cost <= opts.cost_floor {
+        termination = Termination::SmallCost;
+    }
+    Ok((
+        st,
+        LmSummary {
+            iterations: it,
+            initial_cost,
+            final_cost: cost,
+            termination,
+            seconds: start.elapsed().as_secs_f64(),
+            history,
+        },
+    ))
+}
+
+impl Problem {
+    /// The reduced (Schur) matrix `U − Σ_j W_j V_j⁻¹ W_jᵀ` without damping (the per-frame
+    /// blocks get a 1e-12 relative regularisation so that a frame whose angles are not all
+    /// observed can still be eliminated).
+    pub(crate) fn reduced_matrix(&self, n: &Normal) -> DMatrix<f64> {
+        let r = self.n_joints();
+        let mut s = n.u.clone();
+        for fs in &n.frames {
+            let mut vd = fs.v.clone();
+            let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+            for i in 0..r {
+                vd[(i, i)] += 1e-12 * diag_floor(fs.v[(i, i)], max);
+            }
+            if let Some(ch) = vd.cholesky() {
+                let y = ch.solve(&fs.w.transpose());
+                s -= &fs.w * y;
+            }
+        }
+        s
+    }
+}
+
+impl Problem {
+    /// The analytic Jacobian as a dense matrix, in the layout of [`Problem::fd_jacobian`]
+    /// (rows: data blocks frame-major, 6 per branch; columns: 4 per free axis, then `r` per
+    /// frame). Without priors. For tests and small problems.
+    pub fn jacobian_dense(&self, st: &State) -> Mat<f64> {
+        let r = self.n_joints();
+        let nl = 4 * self.n_free();
+        let fc = self.n_frames - 1;
+        let nb = self.n_branches();
+        let mut j = Mat::<f64>::zeros(6 * nb * fc, nl + r * fc);
+        for f in 0..fc {
+            for k in 0..nb {
+                let Some(b) = self.block(st, f, k, true) else {
+                    continue;
+                };
+                let row = 6 * (f * nb + k);
+                for (c, &i) in self.chains[k].iter().enumerate() {
+                    for q in 0..6 {
+                        j[(row + q, nl + f * r + i)] = b.jt[c][q];
+                    }
+                    if let Some(ac) = self.axis_col[i] {
+                        for a in 0..4 {
+                            for q in 0..6 {
+                                j[(row + q, 4 * ac + a)] = b.jl[c][a][q];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        j
+    }
+
+    /// The central-difference Jacobian of the data residuals (step `h` in the chart), in
+    /// the layout of [`Problem::jacobian_dense`]. For tests.
+    pub fn central_jacobian(&self, st: &State, h: f64) -> Mat<f64> {
+        let nvar = 4 * self.n_free() + self.n_joints() * (self.n_frames - 1);
+        let n0 = self.residual_vector(st, None).len();
+        let mut j = Mat::<f64>::zeros(n0, nvar);
+        for c in 0..nvar {
+            let mut x = vec![0.0; nvar];
+            x[c] = h;
+            let (dl, dt) = self.split_step(&x);
+            let rp = self.residual_vector(&self.retract(st, &dl, &dt), None);
+            x[c] = -h;
+            let (dl, dt) = self.split_step(&x);
+            let rm = self.residual_vector(&self.retract(st, &dl, &dt), None);
+            for i in 0..n0 {
+                j[(i, c)] = (rp[i] - rm[i]) / (2.0 * h);
+            }
+        }
+        j
+    }
+}

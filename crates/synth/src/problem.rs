@@ -1,0 +1,524 @@
+//! The design equations (thesis eqs. 4.29, 5.6) as a least-squares problem: unknowns, the
+//! residual, and its analytic Jacobian.
+//!
+//! # Unknowns
+//! * Every free joint axis as a line in the data's frame at the configuration of the first
+//!   frame, stored as a unit direction `s` and an anchor point `p` on the line (near the
+//!   joint). A step moves it on the 4-dimensional manifold of lines ([`Axis::retract`]):
+//!   the direction is rotated by `ω = δ₀ u + δ₁ v` about `p`, then `p` moves by `δ₂ u + δ₃ v`,
+//!   with `u, v` an orthonormal basis of the plane normal to `s`. The Plücker coordinates
+//!   `(s, p × s)` satisfy the constraints (4.8) to machine precision after every step.
+//! * The angles `Δθ_j` of every joint in frames `j = 2..m`, relative to frame 1.
+//!
+//! # Residual
+//! For branch `k` and frame `j` the model predicts the relative displacement
+//! `Q = ∏_{i ∈ chain k} e^{Δθ_ji/2 S_i}` (eq. 4.28), to be compared with the measured
+//! `P_1j = T_j T_1⁻¹` (eq. 4.29). We compare the *nail poses* that they imply:
+//! `E = T_j⁻¹ Q T_1` is the error displacement of the nail expressed in the measured nail's
+//! own frame (identity when the equation holds; `E = T_1⁻¹ (P_1j⁻¹ Q) T_1`, a conjugate of the
+//! thesis's `P_1j⁻¹ Q`). With the sign `σ` of the double cover chosen so that `σ E` has a
+//! non-negative scalar part (the representative nearest the model), the residual is the
+//! 6-vector
+//!
+//! `r = [ 2 ℓ σ vec(E.real) ; 2 vec(E.dual E.real*) ]`,
+//!
+//! the rotation error (≈ rotation vector, rad) scaled by a characteristic length `ℓ` (mm) and
+//! the nail's position error (mm) in the nail frame. Unlike the raw 8 components of
+//! `Q − P_1j`, it does not depend on where the data's origin lies (a camera 0.5 m away would
+//! otherwise weigh rotation errors by the lever arm), and its six components are
+//! independent (no unit-norm directions). `ℓ` defaults to 50 mm; with pose noise it should
+//! be `σ_t / σ_rot`.
+//!
+//! # Jacobian
+//! With prefix `A_i = ∏_{l<i} e_l` and suffix `B_i = ∏_{l>i} e_l` of the chain,
+//! `∂Q/∂Δθ_i = A_i (½ S_i e_i) B_i` and, as `e_i = cos(θ/2) + sin(θ/2) S_i` is linear in
+//! `S_i`, `∂Q/∂δ = A_i (sin(θ_i/2) ∂S_i/∂δ) B_i`; then `∂E = T_j⁻¹ ∂Q T_1`.
+
+use handsynth_dualquat::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use handsynth_dualquat::{exp_revolute, DualQuat, Line};
+use handsynth_kinematics::{Task, TreeModel};
+
+use crate::Error;
+
+/// A joint axis on its manifold: unit direction and an anchor point on the line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    /// Unit direction `s`.
+    pub dir: Vector3<f64>,
+    /// A point on the line (kept near the joint; moves only normal to `s`).
+    pub point: Vector3<f64>,
+}
+
+impl Axis {
+    /// From a line, anchored at its point nearest `near`.
+    pub fn from_line(l: &Line, near: &Vector3<f64>) -> Self {
+        Self {
+            dir: *l.direction(),
+            point: l.closest_point(near),
+        }
+    }
+
+    /// The Plücker line `(s, p × s)`.
+    pub fn line(&self) -> Line {
+        Line::from_plucker_unchecked(self.dir, self.point.cross(&self.dir))
+    }
+
+    /// An orthonormal basis `(u, v)` of the plane normal to `s`, with `(u, v, s)`
+    /// right-handed; a fixed function of `s`.
+    pub fn tangent(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let s = self.dir;
+        let a = s.iamin();
+        let mut e = Vector3::zeros();
+        e[a] = 1.0;
+        let u = (e - s * s[a]).normalize();
+        let v = s.cross(&u);
+        (u, v)
+    }
+
+    /// The axis moved by the tangent step `d = [δ₀, δ₁, δ₂, δ₃]` (rad, rad, mm, mm).
+    pub fn retract(&self, d: &[f64]) -> Axis {
+        let (u, v) = self.tangent();
+        let w = u * d[0] + v * d[1];
+        let dir = (UnitQuaternion::from_scaled_axis(w) * self.dir).normalize();
+        Axis {
+            dir,
+            point: self.point + u * d[2] + v * d[3],
+        }
+    }
+
+    /// `∂(s, s⁰)/∂δ_a` at `δ = 0`, as pure dual quaternions.
+    pub fn tangent_lines(&self) -> [DualQuat; 4] {
+        let (u, v) = self.tangent();
+        let s = self.dir;
+        let p = self.point;
+        let pure = |a: Vector3<f64>, b: Vector3<f64>| {
+            DualQuat::new(
+                Quaternion::new(0.0, a.x, a.y, a.z),
+                Quaternion::new(0.0, b.x, b.y, b.z),
+            )
+        };
+        let ds0 = u.cross(&s);
+        let ds1 = v.cross(&s);
+        [
+            pure(ds0, p.cross(&ds0)),
+            pure(ds1, p.cross(&ds1)),
+            pure(Vector3::zeros(), u.cross(&s)),
+            pure(Vector3::zeros(), v.cross(&s)),
+        ]
+    }
+}
+
+/// The unknowns: axes (global joint order) and relative angles of frames 2..m.
+#[derive(Clone, Debug, PartialEq)]
+pub struct State {
+    /// One axis per joint, at the first frame's configuration.
+    pub axes: Vec<Axis>,
+    /// `angles[j - 2][i]`: joint `i`'s angle in frame `j` relative to frame 1.
+    pub angles: Vec<Vec<f64>>,
+}
+
+impl State {
+    /// The Plücker lines of the axes.
+    pub fn lines(&self) -> Vec<Line> {
+        self.axes.iter().map(Axis::line).collect()
+    }
+}
+
+/// The prior: a pull of every free axis toward a reference axis.
+#[derive(Clone, Debug)]
+pub struct Prior {
+    /// Reference axes (global joint order).
+    pub axes: Vec<Axis>,
+    /// Weight, relative to one frame's worth of data per axis.
+    pub weight: f64,
+}
+
+/// One residual block's value and derivatives.
+pub(crate) struct Block {
+    pub r: [f64; 6],
+    /// Per chain joint: `∂r/∂Δθ_i`.
+    pub jt: Vec<[f64; 6]>,
+    /// Per chain joint: `∂r/∂δ_a`, a = 0..4.
+    pub jl: Vec<[[f64; 6]; 4]>,
+}
+
+/// A synthesis problem: which joints each branch's chain uses, which axes are free, and the
+/// measured nail poses.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    /// The model restricted to the task's branches (names, limits, topology).
+    pub model: TreeModel,
+    /// Per branch: global joint indices of its chain, proximal to distal.
+    pub chains: Vec<Vec<usize>>,
+    /// Frames `m`.
+    pub n_frames: usize,
+    /// Per joint: is its axis unknown (false: held at its initial value).
+    pub free: Vec<bool>,
+    /// Per joint: index of its 4-column block among the free axes.
+    pub(crate) axis_col: Vec<Option<usize>>,
+    /// `ℓ`, mm per rad.
+    pub rot_scale: f64,
+    /// Per branch: nail pose in frame 1.
+    pub(crate) t1: Vec<DualQuat>,
+    /// Per branch and frame 2..m: inverse nail pose, `None` when not observed.
+    pub(crate) tj_inv: Vec<Vec<Option<DualQuat>>>,
+    /// Per branch: is the branch used in the residual.
+    pub(crate) active: Vec<bool>,
+    /// Optional pull of every angle toward a target: `(target per joint, weight)`.
+    pub(crate) angle_prior: Option<(Vec<f64>, f64)>,
+}
+
+impl Problem {
+    /// The problem of fitting `model`'s topology (restricted to the task's branches, in the
+    /// task's order) to `task`'s poses. Frame 1 is the reference: every branch must be
+    /// observed there.
+    pub fn new(model: &TreeModel, task: &Task, rot_scale: f64) -> Result<Self, Error> {
+        task.validate("task")?;
+        let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
+        let model = model.select_branches(&names)?;
+        let m = task.n_frames();
+        if m < 2 {
+            return Err(Error::Task(format!(
+                "{m} frame(s): relative displacements need at least 2"
+            )));
+        }
+        if !(rot_scale > 0.0 && rot_scale.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "rotation scale must be positive, got {rot_scale}"
+            )));
+        }
+        let mut t1 = Vec::new();
+        let mut tj_inv = Vec::new();
+        for (k, poses) in task.poses.iter().enumerate() {
+            let first = poses[0].ok_or_else(|| {
+                Error::Task(format!(
+                    "branch `{}` is not observed in frame 1, the reference frame",
+                    task.branches[k]
+                ))
+            })?;
+            t1.push(first.normalize());
+            tj_inv.push(
+                poses[1..]
+                    .iter()
+                    .map(|p| p.map(|p| p.normalize().inverse_unit()))
+                    .collect(),
+            );
+        }
+        let r = model.dof();
+        let chains = (0..model.n_branches())
+            .map(|k| model.chain_indices(k))
+            .collect();
+        let mut p = Self {
+            model,
+            chains,
+            n_frames: m,
+            free: vec![true; r],
+            axis_col: Vec::new(),
+            rot_scale,
+            t1,
+            tj_inv,
+            active: vec![true; task.branches.len()],
+            angle_prior: None,
+        };
+        p.set_free(vec![true; r]);
+        Ok(p)
+    }
+
+    /// Inverse kinematics of every frame as a problem of this form: the model's axes all held
+    /// fixed, `tools[k]` the nail pose at the reference configuration, and every frame
+    /// `1..m` (not only `2..m`) a "relative" frame whose angles are the absolute ones.
+    pub(crate) fn for_ik(
+        model: &TreeModel,
+        task: &Task,
+        tools: &[DualQuat],
+        rot_scale: f64,
+    ) -> Result<Self, Error> {
+        let r = model.dof();
+        let m = task.n_frames();
+        let mut p = Self {
+            model: model.clone(),
+            chains: (0..model.n_branches())
+                .map(|k| model.chain_indices(k))
+                .collect(),
+            n_frames: m + 1,
+            free: vec![false; r],
+            axis_col: Vec::new(),
+            rot_scale,
+            t1: tools.to_vec(),
+            tj_inv: task
+                .poses
+                .iter()
+                .map(|b| {
+                    b.iter()
+                        .map(|p| p.map(|p| p.normalize().inverse_unit()))
+                        .collect()
+                })
+                .collect(),
+            active: vec![true; model.n_branches()],
+            angle_prior: None,
+        };
+        p.set_free(vec![false; r]);
+        Ok(p)
+    }
+
+    /// Sets (or clears) a pull of every frame's angles toward `target` with `weight`
+    /// (mm² per rad²).
+    pub fn set_angle_prior(&mut self, prior: Option<(Vec<f64>, f64)>) {
+        self.angle_prior = prior;
+    }
+
+    /// Chooses which axes are unknown.
+    ///
+    /// # Panics
+    /// When `free.len()` is not the number of joints.
+    pub fn set_free(&mut self, free: Vec<bool>) {
+        assert_eq!(free.len(), self.model.dof());
+        let mut c = 0;
+        self.axis_col = free
+            .iter()
+            .map(|&f| {
+                f.then(|| {
+                    c += 1;
+                    c - 1
+                })
+            })
+            .collect();
+        self.free = free;
+    }
+
+    /// Chooses which branches enter the residual (staged solving, thesis §5.2.1).
+    ///
+    /// # Panics
+    /// When `active.len()` is not the number of branches.
+    pub fn set_active(&mut self, active: Vec<bool>) {
+        assert_eq!(active.len(), self.chains.len());
+        self.active = active;
+    }
+
+    /// Branches in the residual.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Number of joints `r`.
+    pub fn n_joints(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// Number of free axes.
+    pub fn n_free(&self) -> usize {
+        self.free.iter().filter(|&&f| f).count()
+    }
+
+    /// Number of branches.
+    pub fn n_branches(&self) -> usize {
+        self.chains.len()
+    }
+
+    /// The number of residual rows per relative frame: 6 per branch.
+    pub fn rows_per_frame(&self) -> usize {
+        6 * self.n_branches()
+    }
+
+    /// Is branch `k` observed in relative frame `f` (frame `f + 2`)?
+    pub fn observed(&self, k: usize, f: usize) -> bool {
+        self.active[k] && self.tj_inv[k][f].is_some()
+    }
+
+    /// The nail pose of branch `k` in frame 1.
+    pub fn first_pose(&self, k: usize) -> DualQuat {
+        self.t1[k]
+    }
+
+    /// The measured relative displacement `P_1j` of branch `k`, frame `f + 2`.
+    pub fn measured_relative(&self, k: usize, f: usize) -> Option<DualQuat> {
+        self.tj_inv[k][f].map(|ti| ti.inverse_unit() * self.t1[k].inverse_unit())
+    }
+
+    /// The 6 residuals of branch `k` in relative frame `f`, with derivatives when `jac`.
+    pub(crate) fn block(&self, st: &State, f: usize, k: usize, jac: bool) -> Option<Block> {
+        let ti = self.tj_inv[k][f]?;
+        if !self.active[k] {
+            return None;
+        }
+        let chain = &self.chains[k];
+        let n = chain.len();
+        let th = &st.angles[f];
+        let mut lines = Vec::with_capacity(n);
+        let mut exps = Vec::with_capacity(n);
+        for &i in chain {
+            let l = st.axes[i].line();
+            exps.push(exp_revolute(&l, th[i]));
+            lines.push(l);
+        }
+        let mut prefix = Vec::with_capacity(n + 1);
+        prefix.push(ti);
+        for e in &exps {
+            let last = *prefix.last().unwrap_or(&ti);
+            prefix.push(last * *e);
+        }
+        let e_full = prefix[n] * self.t1[k];
+        let sigma = if e_full.real.w < 0.0 { -1.0 } else { 1.0 };
+        let ell = self.rot_scale;
+        let rc = e_full.real.conjugate();
+        let tr = e_full.dual * rc * 2.0;
+        let r = [
+            2.0 * ell * sigma * e_full.real.i,
+            2.0 * ell * sigma * e_full.real.j,
+            2.0 * ell * sigma * e_full.real.k,
+            tr.i,
+            tr.j,
+            tr.k,
+        ];
+        if !jac {
+            return Some(Block {
+                r,
+                jt: Vec::new(),
+                jl: Vec::new(),
+            });
+        }
+        let d_res = |de: DualQuat| -> [f64; 6] {
+            let t = (de.dual * rc + e_full.dual * de.real.conjugate()) * 2.0;
+            [
+                2.0 * ell * sigma * de.real.i,
+                2.0 * ell * sigma * de.real.j,
+                2.0 * ell * sigma * de.real.k,
+                t.i,
+                t.j,
+                t.k,
+            ]
+        };
+        let mut jt = vec![[0.0; 6]; n];
+        let mut jl = vec![[[0.0; 6]; 4]; n];
+        // suffix · T_1, built from the distal end.
+        let mut right = self.t1[k];
+        for c in (0..n).rev() {
+            let i = chain[c];
+            let left = prefix[c];
+            let s = DualQuat::from_line(&lines[c]);
+            jt[c] = d_res(left * (s * exps[c]).scale(0.5) * right);
+            if self.free[i] {
+                let sn = (0.5 * th[i]).sin();
+                for (a, dl) in st.axes[i].tangent_lines().iter().enumerate() {
+                    jl[c][a] = d_res(left * dl.scale(sn) * right);
+                }
+            }
+            right = exps[c] * right;
+        }
+        Some(Block { r, jt, jl })
+    }
+
+    /// Sum of squared residuals of the data (no prior), and the number of observed blocks.
+    pub fn data_cost(&self, st: &State) -> (f64, usize) {
+        let mut c = 0.0;
+        let mut n = 0;
+        for f in 0..self.n_frames - 1 {
+            for k in 0..self.n_branches() {
+                if let Some(b) = self.block(st, f, k, false) {
+                    c += b.r.iter().map(|x| x * x).sum::<f64>();
+                    n += 1;
+                }
+            }
+        }
+        (c, n)
+    }
+
+    /// Per relative frame: RMS of the nail position error (mm) and rotation error (rad) over
+    /// the observed branches.
+    pub fn frame_residuals(&self, st: &State) -> Vec<(f64, f64)> {
+        (0..self.n_frames - 1)
+            .map(|f| {
+                let (mut t, mut a, mut n) = (0.0, 0.0, 0);
+                for k in 0..self.n_branches() {
+                    if let Some(b) = self.block(st, f, k, false) {
+                        t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
+                        a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
+                            / (self.rot_scale * self.rot_scale);
+                        n += 1;
+                    }
+                }
+                let n = n.max(1) as f64;
+                ((t / n).sqrt(), (a / n).sqrt())
+            })
+            .collect()
+    }
+
+    /// The residual of the prior on axis `i` (6 values) and its derivatives `[a][row]`.
+    pub(crate) fn prior_block(
+        &self,
+        st: &State,
+        prior: &Prior,
+        i: usize,
+    ) -> ([f64; 6], [[f64; 6]; 4]) {
+        let w = (prior.weight * (self.n_frames - 1) as f64).sqrt();
+        let a = &st.axes[i];
+        let r0 = &prior.axes[i];
+        let sgn = if a.dir.dot(&r0.dir) < 0.0 { -1.0 } else { 1.0 };
+        let ell = self.rot_scale;
+        let ds = a.dir * sgn - r0.dir;
+        let proj = |x: Vector3<f64>| x - r0.dir * r0.dir.dot(&x);
+        let dp = proj(a.point - r0.point);
+        let r = [
+            w * ell * ds.x,
+            w * ell * ds.y,
+            w * ell * ds.z,
+            w * dp.x,
+            w * dp.y,
+            w * dp.z,
+        ];
+        let (u, v) = a.tangent();
+        let s = a.dir;
+        let rot = |e: Vector3<f64>| {
+            let d = e.cross(&s) * (sgn * w * ell);
+            [d.x, d.y, d.z, 0.0, 0.0, 0.0]
+        };
+        let mv = |e: Vector3<f64>| {
+            let d = proj(e) * w;
+            [0.0, 0.0, 0.0, d.x, d.y, d.z]
+        };
+        (r, [rot(u), rot(v), mv(u), mv(v)])
+    }
+
+    /// Total cost `½ Σ r²` including the prior.
+    pub fn cost(&self, st: &State, prior: Option<&Prior>) -> f64 {
+        let mut c = self.data_cost(st).0;
+        if let Some((t, w)) = &self.angle_prior {
+            for a in &st.angles {
+                c += w * a.iter().zip(t).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+            }
+        }
+        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+            for i in 0..self.n_joints() {
+                if self.free[i] {
+                    c += self
+                        .prior_block(st, p, i)
+                        .0
+                        .iter()
+                        .map(|x| x * x)
+                        .sum::<f64>();
+                }
+            }
+        }
+        0.5 * c
+    }
+
+    /// The state moved by a step: `dl` 4 per free axis, `dt[f][i]` per frame and joint.
+    pub fn retract(&self, st: &State, dl: &[f64], dt: &[Vec<f64>]) -> State {
+        let axes = st
+            .axes
+            .iter()
+            .enumerate()
+            .map(|(i, a)| match self.axis_col[i] {
+                Some(c) => a.retract(&dl[4 * c..4 * c + 4]),
+                None => *a,
+            })
+            .collect();
+        let angles = st
+            .angles
+            .iter()
+            .zip(dt)
+            .map(|(a, d)| a.iter().zip(d).map(|(x, y)| x + y).collect())
+            .collect();
+        State { axes, angles }
+    }
+}

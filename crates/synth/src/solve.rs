@@ -1,0 +1,347 @@
+//! The default solving strategy.
+//!
+//! 1. [`initialise`](crate::initialise) from the initial model (base transform, marker
+//!    mountings, inverse-kinematics angles of every frame).
+//! 2. Optional stages (thesis §5.2.1, `--step`): each stage solves the listed branches with
+//!    the axes fixed by earlier stages held; then the whole tree together.
+//! 3. In every stage, Levenberg-Marquardt with a prior pulling the axes toward the initial
+//!    model, relaxed step by step (`prior_schedule`, default `1, 1e-2, 0`: a weight of 1 is
+//!    one frame's worth of data per axis). The prior keeps the first iterations, when the
+//!    angles are still those of the nominal hand, from running to a far-away exact
+//!    solution; the last step has no prior, so an exact solution of the data is exact.
+//! 4. When the final RMS nail error is above `accept_rms`, up to `restarts` more runs from
+//!    the inverse-kinematics angles perturbed by `restart_sigma` (rad), keeping the best.
+
+use std::time::Instant;
+
+use handsynth_dualquat::DualQuat;
+use handsynth_kinematics::{Task, TreeModel};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::dims::min_frames;
+use crate::init::{initialise, Initial};
+use crate::lm::{levenberg_marquardt, Control, Iteration, LmOptions, LmSummary};
+use crate::problem::{Prior, Problem, State};
+use crate::quality::{identifiability, Identifiability};
+use crate::Error;
+
+/// One stage: the branches it solves.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Stage {
+    /// Branch names.
+    pub branches: Vec<String>,
+}
+
+/// Options of [`solve`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveOptions {
+    /// Each LM run.
+    pub lm: LmOptions,
+    /// `ℓ`, mm per rad, weighing rotation against position errors.
+    pub rot_scale: f64,
+    /// Prior weights, one LM run each.
+    pub prior_schedule: Vec<f64>,
+    /// Stages before the joint solve; empty: all at once.
+    pub stages: Vec<Stage>,
+    /// Extra runs from perturbed angles when the fit is poor.
+    pub restarts: usize,
+    /// Standard deviation of the restart perturbation, rad.
+    pub restart_sigma: f64,
+    /// RMS nail position error (mm) below which a run is accepted without restarts.
+    pub accept_rms: f64,
+    /// Seed of the restart perturbations.
+    pub seed: u64,
+    /// Relative eigenvalue below which a direction counts as undetermined.
+    pub rank_tolerance: f64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            lm: LmOptions::default(),
+            rot_scale: 50.0,
+            prior_schedule: vec![1.0, 1e-2, 0.0],
+            stages: Vec::new(),
+            restarts: 3,
+            restart_sigma: 0.05,
+            accept_rms: 1e-6,
+            seed: 1,
+            rank_tolerance: 1e-10,
+        }
+    }
+}
+
+impl SolveOptions {
+    /// Checks the numbers.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.lm.validate()?;
+        if !(self.rot_scale > 0.0 && self.rot_scale.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "rotation scale must be positive, got {}",
+                self.rot_scale
+            )));
+        }
+        if self.prior_schedule.is_empty()
+            || self
+                .prior_schedule
+                .iter()
+                .any(|w| !(*w >= 0.0 && w.is_finite()))
+        {
+            return Err(Error::InvalidOptions(
+                "the prior schedule needs at least one finite, non-negative weight".into(),
+            ));
+        }
+        if !(self.restart_sigma >= 0.0 && self.accept_rms >= 0.0) {
+            return Err(Error::InvalidOptions(
+                "restart sigma and acceptance RMS must be non-negative".into(),
+            ));
+        }
+        if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
+            return Err(Error::InvalidOptions(format!(
+                "rank tolerance must be in (0, 1), got {}",
+                self.rank_tolerance
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Progress reported to the observer of [`solve`].
+#[derive(Clone, Debug)]
+pub struct Progress<'a> {
+    /// Attempt (0 = first, then restarts).
+    pub attempt: usize,
+    /// Run within the attempt (stage and prior step).
+    pub run: usize,
+    /// The iteration.
+    pub iteration: &'a Iteration,
+}
+
+/// The fitted mechanism and how it was found.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// The problem (model restricted to the task's branches).
+    pub problem: Problem,
+    /// The unknowns at the end.
+    pub state: State,
+    /// The fitted model in the data's frame, reference configuration = frame 1, tools =
+    /// the marker poses of frame 1, limits those of the initial model shifted by its
+    /// frame-1 angles.
+    pub model: TreeModel,
+    /// Angles of every frame (frame 1: zeros) relative to frame 1.
+    pub angles: Vec<Vec<f64>>,
+    /// The initialisation.
+    pub initial: Initial,
+    /// Every LM run, in order (of the attempt kept).
+    pub runs: Vec<LmSummary>,
+    /// Number of attempts made (1 + restarts used).
+    pub attempts: usize,
+    /// Final cost `½ Σ r²` (no prior).
+    pub cost: f64,
+    /// RMS nail position (mm) and rotation (rad) error over all observed blocks.
+    pub rms: (f64, f64),
+    /// Wall time, s.
+    pub seconds: f64,
+    /// True when the observer stopped the solve.
+    pub stopped: bool,
+    /// Identifiability and predicted standard deviations.
+    pub identifiability: Identifiability,
+}
+
+fn rms(p: &Problem, st: &State) -> (f64, f64) {
+    let fr = p.frame_residuals(st);
+    let n = fr.len().max(1) as f64;
+    (
+        (fr.iter().map(|x| x.0 * x.0).sum::<f64>() / n).sqrt(),
+        (fr.iter().map(|x| x.1 * x.1).sum::<f64>() / n).sqrt(),
+    )
+}
+
+/// Checks there are enough frames (thesis eq. 5.3) for the free axes of `problem`.
+pub fn check_frames(problem: &Problem) -> Result<(), Error> {
+    let b = problem.n_branches();
+    let r = problem.n_free();
+    let have = problem.n_frames;
+    match min_frames(b, r) {
+        None => Err(Error::NeverDetermined {
+            branches: b,
+            dof: r,
+        }),
+        Some(needed) if have < needed => Err(Error::TooFewFrames {
+            branches: b,
+            dof: r,
+            needed,
+            have,
+        }),
+        Some(_) => Ok(()),
+    }
+}
+
+/// Runs one attempt (stages, then the whole tree) from `st`.
+fn attempt(
+    problem: &mut Problem,
+    st: State,
+    prior_axes: &[crate::Axis],
+    opts: &SolveOptions,
+    observer: &mut dyn FnMut(usize, &Iteration) -> Control,
+) -> Result<(State, Vec<LmSummary>, bool), Error> {
+    let r = problem.n_joints();
+    let nb = problem.n_branches();
+    let mut fixed = vec![false; r];
+    let mut st = st;
+    let mut runs = Vec::new();
+    let mut stages: Vec<Vec<bool>> = Vec::new();
+    for s in &opts.stages {
+        let mut act = vec![false; nb];
+        for name in &s.branches {
+            let k = problem.model.branch_index(name).ok_or_else(|| {
+                Error::InvalidOptions(format!("stage names unknown branch `{name}`"))
+            })?;
+            act[k] = true;
+        }
+        stages.push(act);
+    }
+    stages.push(vec![true; nb]);
+    let n_stages = stages.len();
+    let mut run_no = 0;
+    for (si, act) in stages.into_iter().enumerate() {
+        let last = si + 1 == n_stages;
+        let mut free = vec![false; r];
+        for k in (0..nb).filter(|&k| act[k]) {
+            for &i in &problem.chains[k] {
+                free[i] = last || !fixed[i];
+            }
+        }
+        problem.set_active(act.clone());
+        problem.set_free(free.clone());
+        for &w in &opts.prior_schedule {
+            let prior = Prior {
+                axes: prior_axes.to_vec(),
+                weight: w,
+            };
+            let rn = run_no;
+            let (s2, sum) = levenberg_marquardt(problem, st, Some(&prior), &opts.lm, &mut |it| {
+                observer(rn, it)
+            })?;
+            run_no += 1;
+            st = s2;
+            let stopped = sum.termination == crate::Termination::Stopped;
+            runs.push(sum);
+            if stopped {
+                problem.set_active(vec![true; nb]);
+                problem.set_free(vec![true; r]);
+                return Ok((st, runs, true));
+            }
+        }
+        for (f, x) in fixed.iter_mut().zip(&free) {
+            *f |= *x;
+        }
+    }
+    problem.set_active(vec![true; nb]);
+    problem.set_free(vec![true; r]);
+    Ok((st, runs, false))
+}
+
+/// Fits the axes of `init` (its topology, its axes as the starting point) to `task`.
+/// `observer` sees every LM iteration and may stop the solve (the best result so far is
+/// returned, with `stopped` set).
+pub fn solve(
+    task: &Task,
+    init: &TreeModel,
+    opts: &SolveOptions,
+    observer: &mut dyn FnMut(&Progress) -> Control,
+) -> Result<Solution, Error> {
+    let start = Instant::now();
+    opts.validate()?;
+    let mut problem = Problem::new(init, task, opts.rot_scale)?;
+    check_frames(&problem)?;
+    let initial = initialise(init, task, opts.rot_scale)?;
+    let prior_axes = initial.state.axes.clone();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let normal = Normal::new(0.0, opts.restart_sigma.max(1e-300))
+        .map_err(|e| Error::InvalidOptions(e.to_string()))?;
+    let mut best: Option<(State, Vec<LmSummary>, f64)> = None;
+    let mut attempts = 0;
+    let mut stopped = false;
+    for a in 0..=opts.restarts {
+        let st0 = if a == 0 {
+            initial.state.clone()
+        } else {
+            let mut s = initial.state.clone();
+            for f in &mut s.angles {
+                for x in f.iter_mut() {
+                    *x += normal.sample(&mut rng);
+                }
+            }
+            s
+        };
+        attempts += 1;
+        let (st, runs, stop) = attempt(&mut problem, st0, &prior_axes, opts, &mut |run, it| {
+            observer(&Progress {
+                attempt: a,
+                run,
+                iteration: it,
+            })
+        })?;
+        let c = problem.cost(&st, None);
+        if best.as_ref().is_none_or(|b| c < b.2) {
+            best = Some((st, runs, c));
+        }
+        if stop {
+            stopped = true;
+            break;
+        }
+        let bs = &best
+            .as_ref()
+            .map(|b| rms(&problem, &b.0))
+            .unwrap_or((f64::INFINITY, 0.0));
+        if bs.0 <= opts.accept_rms {
+            break;
+        }
+    }
+    let Some((state, runs, cost)) = best else {
+        return Err(Error::Numerical("no attempt was made".into()));
+    };
+    let ident = identifiability(&problem, &state, opts.rank_tolerance);
+    let model = fitted_model(&problem, &state, &initial);
+    let mut angles = vec![vec![0.0; problem.n_joints()]];
+    angles.extend(state.angles.iter().cloned());
+    let rms = rms(&problem, &state);
+    Ok(Solution {
+        model,
+        angles,
+        runs,
+        attempts,
+        cost,
+        rms,
+        seconds: start.elapsed().as_secs_f64(),
+        stopped,
+        identifiability: ident,
+        state,
+        initial,
+        problem,
+    })
+}
+
+/// The fitted model: the problem's topology with the solved axes, tools = marker poses of
+/// frame 1, limits shifted by the initial frame-1 angles.
+pub fn fitted_model(problem: &Problem, st: &State, initial: &Initial) -> TreeModel {
+    let mut m = problem
+        .model
+        .with_axes(&st.lines())
+        .unwrap_or_else(|| problem.model.clone());
+    if let Some(q1) = initial.angles.first() {
+        for (j, &t) in m.joints_mut().zip(q1) {
+            j.lower -= t;
+            j.upper -= t;
+        }
+    }
+    for (k, b) in m.branches.iter_mut().enumerate() {
+        b.tool = problem.first_pose(k);
+    }
+    m.name = format!("{} (fitted)", m.name);
+    let _ = DualQuat::identity();
+    m
+}
