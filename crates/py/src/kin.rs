@@ -189,6 +189,34 @@ impl PyTreeModel {
         axes_at(py, self, q)
     }
 
+    /// The model as ``handsynth.model/1`` JSON text.
+    fn to_json(&self) -> String {
+        handsynth_kinematics::io::model_to_json(&self.0)
+    }
+
+    /// A model from ``handsynth.model/1`` JSON text (or a task's truth model).
+    #[staticmethod]
+    fn from_json(text: &str) -> Result<Self> {
+        Ok(Self(handsynth_kinematics::io::model_from_json(
+            text,
+            std::path::Path::new("<string>"),
+        )?))
+    }
+
+    /// The model as URDF text (revolute joints with their limits; the nails as fixed links).
+    fn to_urdf(&self) -> Result<String> {
+        Ok(handsynth_kinematics::io::urdf::model_to_urdf(&self.0)?)
+    }
+
+    /// A model from URDF text (a tree of revolute joints, as :meth:`to_urdf` writes).
+    #[staticmethod]
+    fn from_urdf(text: &str) -> Result<Self> {
+        Ok(Self(handsynth_kinematics::io::urdf::model_from_urdf(
+            text,
+            std::path::Path::new("<string>"),
+        )?))
+    }
+
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
             .cast::<PyTreeModel>()

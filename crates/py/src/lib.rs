@@ -3,7 +3,7 @@
 //!
 //! # Layout (maturin "mixed" project)
 //! * `src/` — this crate, a `cdylib` named `_native`; one file per wrapped crate
-//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`: handsynth-kinematics), plus `arrays.rs`
+//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`, `files.rs`: handsynth-kinematics), plus `arrays.rs`
 //!   (numpy conversions with shape checks) and `error.rs` (the one error mapping).
 //! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
 //!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
@@ -38,6 +38,7 @@
 mod arrays;
 mod dq;
 mod error;
+mod files;
 mod kin;
 mod task;
 
@@ -62,5 +63,14 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kin::fk_all, m)?)?;
     m.add_function(wrap_pyfunction!(kin::axes_at, m)?)?;
     m.add_class::<task::PyTask>()?;
+    m.add_function(wrap_pyfunction!(files::load_model, m)?)?;
+    m.add_function(wrap_pyfunction!(files::save_model, m)?)?;
+    m.add_function(wrap_pyfunction!(files::load_task, m)?)?;
+    m.add_function(wrap_pyfunction!(files::save_task, m)?)?;
+    m.add_function(wrap_pyfunction!(files::save_task_thesis, m)?)?;
+    m.add_function(wrap_pyfunction!(files::generate_angles, m)?)?;
+    m.add_function(wrap_pyfunction!(files::generate_task, m)?)?;
+    m.add_function(wrap_pyfunction!(files::random_subject, m)?)?;
+    m.add_function(wrap_pyfunction!(files::subject_defaults, m)?)?;
     Ok(())
 }

@@ -198,6 +198,20 @@ impl PyTask {
         Ok(self.0.validate("task")?)
     }
 
+    /// The task as ``handsynth.task/1`` JSON text.
+    fn to_json(&self) -> String {
+        handsynth_kinematics::io::task_to_json(&self.0)
+    }
+
+    /// A task from ``handsynth.task/1`` JSON text, validated.
+    #[staticmethod]
+    fn from_json(text: &str) -> Result<Self> {
+        Ok(Self(handsynth_kinematics::io::task_from_json(
+            text,
+            std::path::Path::new("<string>"),
+        )?))
+    }
+
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
             .cast::<PyTask>()

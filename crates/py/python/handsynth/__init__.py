@@ -7,7 +7,11 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
   :func:`product_of_exponentials`.
 * Models and forward kinematics: :class:`TreeModel`, :func:`nominal_hand`,
   :func:`fk_all`, :func:`axes_at`.
-* Tasks (measured nail poses per frame and branch): :class:`Task`.
+* Tasks (measured nail poses per frame and branch): :class:`Task`; synthetic data
+  :func:`generate_angles`, :func:`generate_task`, :func:`random_subject`.
+* Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON or URDF),
+  :func:`load_task`, :func:`save_task` (``handsynth.task/1`` JSON or the thesis's text
+  folders), :func:`save_task_thesis`.
 
 Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
 ``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
@@ -23,7 +27,8 @@ documentation.
 # Annotations stay strings, so help() shows `q: 'ArrayLike'` rather than numpy's expansion.
 from __future__ import annotations
 
-from typing import Any, Callable, Tuple, TypeVar
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, TypeVar, Union
 
 from numpy.typing import ArrayLike, NDArray
 import numpy as np
@@ -52,10 +57,19 @@ __all__ = [
     "axes_at",
     "exp_revolute",
     "fk_all",
+    "generate_angles",
+    "generate_task",
+    "load_model",
+    "load_task",
     "nominal_hand",
     "pose_distance",
     "product_of_exponentials",
+    "random_subject",
+    "save_model",
+    "save_task",
+    "save_task_thesis",
     "sclerp",
+    "subject_defaults",
 ]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -104,3 +118,89 @@ def fk_all(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
 @_doc_from(_native.axes_at)
 def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
     return _native.axes_at(model, q)
+
+
+#: A file system path.
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+@_doc_from(_native.load_model)
+def load_model(path: PathLike) -> TreeModel:
+    return _native.load_model(path)
+
+
+@_doc_from(_native.save_model)
+def save_model(model: TreeModel, path: PathLike) -> None:
+    _native.save_model(model, path)
+
+
+@_doc_from(_native.load_task)
+def load_task(path: PathLike) -> Task:
+    return _native.load_task(path)
+
+
+@_doc_from(_native.save_task)
+def save_task(task: Task, path: PathLike) -> None:
+    _native.save_task(task, path)
+
+
+@_doc_from(_native.save_task_thesis)
+def save_task_thesis(task: Task, folder: PathLike) -> List[str]:
+    return [os.fspath(p) for p in _native.save_task_thesis(task, folder)]
+
+
+@_doc_from(_native.generate_angles)
+def generate_angles(
+    model: TreeModel,
+    *,
+    poses: int = 501,
+    zero: bool = False,
+    nolimits: bool = False,
+    smooth: bool = False,
+    seed: int = 1,
+) -> NDArray[np.float64]:
+    return _native.generate_angles(
+        model, poses=poses, zero=zero, nolimits=nolimits, smooth=smooth, seed=seed
+    )
+
+
+@_doc_from(_native.generate_task)
+def generate_task(
+    model: TreeModel,
+    *,
+    poses: int = 501,
+    zero: bool = False,
+    nolimits: bool = False,
+    smooth: bool = False,
+    seed: int = 1,
+) -> Task:
+    return _native.generate_task(
+        model, poses=poses, zero=zero, nolimits=nolimits, smooth=smooth, seed=seed
+    )
+
+
+@_doc_from(_native.random_subject)
+def random_subject(
+    nominal: TreeModel,
+    *,
+    scale_min: float = 0.85,
+    scale_max: float = 1.15,
+    tilt_deg: float = 5.0,
+    offset_mm: float = 2.0,
+    seed: int = 1,
+) -> TreeModel:
+    # defaults: the Rust library's (tests/test_files.py checks them against subject_defaults())
+    return _native.random_subject(
+        nominal,
+        scale_min=scale_min,
+        scale_max=scale_max,
+        tilt_deg=tilt_deg,
+        offset_mm=offset_mm,
+        seed=seed,
+    )
+
+
+@_doc_from(_native.subject_defaults)
+def subject_defaults() -> Tuple[float, float, float, float]:
+    return _native.subject_defaults()
+
