@@ -107,7 +107,7 @@ impl GrayImage {
     /// Separable Gaussian blur with standard deviation `sigma` px (kernel radius `ceil(3 sigma)`,
     /// border clamped). `sigma <= 0` returns a copy.
     pub fn gaussian_blur(&self, sigma: f64) -> Self {
-        if !(sigma > 0.0) {
+        if sigma.is_nan() || sigma <= 0.0 {
             return self.clone();
         }
         let k = gaussian_kernel(sigma);

@@ -90,7 +90,7 @@ pub fn harris_response(img: &GrayImage, smooth_sigma: f64, window_sigma: f64, k:
 pub fn detect_corners(img: &GrayImage, opts: &HarrisOptions) -> Vec<Corner> {
     let r = harris_response(img, opts.smooth_sigma_px, opts.window_sigma_px, opts.k);
     let max = r.data().iter().copied().fold(0.0f32, f32::max);
-    if !(max > 0.0) {
+    if max.is_nan() || max <= 0.0 {
         return Vec::new();
     }
     let thr = opts.relative_threshold * max;
@@ -146,8 +146,14 @@ pub fn parabola_peak(r: &GrayImage, x: usize, y: usize) -> Point2<f64> {
             0.0
         }
     };
-    let dx = off(r.get_clamped(xi - 1, yi) as f64, r.get_clamped(xi + 1, yi) as f64);
-    let dy = off(r.get_clamped(xi, yi - 1) as f64, r.get_clamped(xi, yi + 1) as f64);
+    let dx = off(
+        r.get_clamped(xi - 1, yi) as f64,
+        r.get_clamped(xi + 1, yi) as f64,
+    );
+    let dy = off(
+        r.get_clamped(xi, yi - 1) as f64,
+        r.get_clamped(xi, yi + 1) as f64,
+    );
     Point2::new(x as f64 + dx, y as f64 + dy)
 }
 
@@ -204,8 +210,10 @@ pub fn refine_subpixel(img: &GrayImage, p: Point2<f64>, half_window: usize) -> P
             for dx in -hw..=hw {
                 let x = q.x + dx as f64;
                 let y = q.y + dy as f64;
-                let gx = 0.5 * (img.sample_bilinear(x + 1.0, y) - img.sample_bilinear(x - 1.0, y)) as f64;
-                let gy = 0.5 * (img.sample_bilinear(x, y + 1.0) - img.sample_bilinear(x, y - 1.0)) as f64;
+                let gx = 0.5
+                    * (img.sample_bilinear(x + 1.0, y) - img.sample_bilinear(x - 1.0, y)) as f64;
+                let gy = 0.5
+                    * (img.sample_bilinear(x, y + 1.0) - img.sample_bilinear(x, y - 1.0)) as f64;
                 let wgt = (-((dx * dx + dy * dy) as f64) / (2.0 * sigma * sigma)).exp();
                 let g = Vector2::new(gx, gy);
                 let ggt = g * g.transpose() * wgt;

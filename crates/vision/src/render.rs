@@ -138,7 +138,11 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
     let mut img = background(w, h, opts, &mut rng);
     let ss = opts.supersample.max(1);
     for spec in markers {
-        let r = spec.camera_from_marker.rotation().to_rotation_matrix().into_inner();
+        let r = spec
+            .camera_from_marker
+            .rotation()
+            .to_rotation_matrix()
+            .into_inner();
         let t = spec.camera_from_marker.translation();
         let n = r.column(2).into_owned();
         let prep = Prepared {
@@ -148,7 +152,10 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
             nt: n.dot(&t),
             half: 0.5 * spec.side_mm,
             outer: 0.5 * spec.side_mm + spec.border_mm.max(0.0),
-            pattern: spec.pattern.clone().filter(|(c, b)| *c > 0 && b.len() == c * c),
+            pattern: spec
+                .pattern
+                .clone()
+                .filter(|(c, b)| *c > 0 && b.len() == c * c),
         };
         // Pixel bounding box of the white square (sampled along its outline, distortion bends
         // edges), grown by 2 px.
@@ -156,7 +163,10 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
         else {
             continue;
         };
-        let (x0, y0) = ((x0 - 2.0).floor().max(0.0) as usize, (y0 - 2.0).floor().max(0.0) as usize);
+        let (x0, y0) = (
+            (x0 - 2.0).floor().max(0.0) as usize,
+            (y0 - 2.0).floor().max(0.0) as usize,
+        );
         let x1 = ((x1 + 2.0).ceil().max(0.0) as usize).min(w.saturating_sub(1));
         let y1 = ((y1 + 2.0).ceil().max(0.0) as usize).min(h.saturating_sub(1));
         if x0 > x1 || y0 > y1 {
@@ -224,7 +234,12 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
 }
 
 fn outline_bbox(camera: &Camera, pose: &DualQuat, half: f64) -> Option<(f64, f64, f64, f64)> {
-    let mut bb = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut bb = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     let k = 16;
     for side in 0..4 {
         for i in 0..k {
@@ -249,10 +264,15 @@ fn background(w: usize, h: usize, opts: &RenderOptions, rng: &mut ChaCha8Rng) ->
     if opts.clutter == 0 {
         return img;
     }
-    let (gx, gy) = (rng.random_range(-0.15..0.15f32), rng.random_range(-0.15..0.15f32));
+    let (gx, gy) = (
+        rng.random_range(-0.15..0.15f32),
+        rng.random_range(-0.15..0.15f32),
+    );
     for y in 0..h {
         for x in 0..w {
-            let v = opts.background + gx * (x as f32 / w as f32 - 0.5) + gy * (y as f32 / h as f32 - 0.5);
+            let v = opts.background
+                + gx * (x as f32 / w as f32 - 0.5)
+                + gy * (y as f32 / h as f32 - 0.5);
             img.set(x, y, v);
         }
     }
@@ -316,7 +336,7 @@ mod tests {
             background: 0.92,
             ..Default::default()
         };
-        let img = render(&cam, &[spec.clone()], &opts);
+        let img = render(&cam, std::slice::from_ref(&spec), &opts);
         // 100 px black square: the dark mass equals its area.
         let dark: f32 = img
             .data()
@@ -345,6 +365,16 @@ mod tests {
         };
         assert_eq!(render(&cam, &spec, &o), render(&cam, &spec, &o));
         let o2 = RenderOptions { seed: 4, ..o };
-        assert_ne!(render(&cam, &spec, &o2), render(&cam, &spec, &RenderOptions { seed: 3, ..o2.clone() }));
+        assert_ne!(
+            render(&cam, &spec, &o2),
+            render(
+                &cam,
+                &spec,
+                &RenderOptions {
+                    seed: 3,
+                    ..o2.clone()
+                }
+            )
+        );
     }
 }

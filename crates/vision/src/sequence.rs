@@ -146,10 +146,16 @@ fn load_frame(index: usize, path: &Path) -> Result<GrayImage> {
     let img = reader.decode().map_err(frame_err)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let data = match img {
-        image::DynamicImage::ImageLuma8(g) => g.into_raw().into_iter().map(|v| f32::from(v) / 255.0).collect(),
-        image::DynamicImage::ImageLuma16(g) => {
-            g.into_raw().into_iter().map(|v| f32::from(v) / 65535.0).collect()
-        }
+        image::DynamicImage::ImageLuma8(g) => g
+            .into_raw()
+            .into_iter()
+            .map(|v| f32::from(v) / 255.0)
+            .collect(),
+        image::DynamicImage::ImageLuma16(g) => g
+            .into_raw()
+            .into_iter()
+            .map(|v| f32::from(v) / 65535.0)
+            .collect(),
         other if other.color().bytes_per_pixel() / other.color().channel_count() >= 2 => other
             .to_luma16()
             .into_raw()
@@ -164,9 +170,9 @@ fn load_frame(index: usize, path: &Path) -> Result<GrayImage> {
             .collect(),
     };
     GrayImage::from_vec(w, h, data).ok_or_else(|| {
-        frame_err(image::ImageError::Limits(image::error::LimitError::from_kind(
-            image::error::LimitErrorKind::DimensionError,
-        )))
+        frame_err(image::ImageError::Limits(
+            image::error::LimitError::from_kind(image::error::LimitErrorKind::DimensionError),
+        ))
     })
 }
 
@@ -214,9 +220,24 @@ mod tests {
 
     #[test]
     fn natural_order() {
-        let mut v = vec!["frame10.png", "frame2.png", "frame1.png", "frame02.png", "a.png"];
+        let mut v = vec![
+            "frame10.png",
+            "frame2.png",
+            "frame1.png",
+            "frame02.png",
+            "a.png",
+        ];
         v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(v, ["a.png", "frame1.png", "frame02.png", "frame2.png", "frame10.png"]);
+        assert_eq!(
+            v,
+            [
+                "a.png",
+                "frame1.png",
+                "frame02.png",
+                "frame2.png",
+                "frame10.png"
+            ]
+        );
         assert_eq!(natural_cmp("x9y", "x10"), Ordering::Less);
     }
 }

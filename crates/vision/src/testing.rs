@@ -71,7 +71,10 @@ pub fn hand_scene(seed: u64, frame: usize, max_tilt_deg: f64) -> Vec<MarkerSpec>
             let r = face
                 * UnitQuaternion::from_axis_angle(&axis, tilt)
                 * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin);
-            MarkerSpec::plain(DualQuat::from_rotation_translation(&r, &pos), SCENE_MARKER_MM)
+            MarkerSpec::plain(
+                DualQuat::from_rotation_translation(&r, &pos),
+                SCENE_MARKER_MM,
+            )
         })
         .collect()
 }

@@ -196,7 +196,11 @@ impl Camera {
             }
         }
         if self.width == 0 || self.height == 0 {
-            return Err(("image_width/image_height", 0.0, "image size must be positive"));
+            return Err((
+                "image_width/image_height",
+                0.0,
+                "image size must be positive",
+            ));
         }
         if !self.distortion.to_opencv().iter().all(|c| c.is_finite()) {
             return Err(("distortion_coefficients", f64::NAN, "must be finite"));

@@ -81,7 +81,9 @@ fn looks_like_yaml(t: &str) -> bool {
 }
 
 fn is_key(k: &str) -> bool {
-    !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    !k.is_empty()
+        && k.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
 fn parse_number(key: &str, tok: &str, line: usize) -> ParseResult<f64> {
@@ -173,12 +175,15 @@ fn camera_from_map(map: &[(String, Value)]) -> ParseResult<Camera> {
     };
     let dist = match map.iter().find(|(n, _)| n == "distortion_coefficients") {
         None => Distortion::default(),
-        Some((_, Value::Matrix {
-            rows,
-            cols,
-            data,
-            line,
-        })) => {
+        Some((
+            _,
+            Value::Matrix {
+                rows,
+                cols,
+                data,
+                line,
+            },
+        )) => {
             if (*rows != 1 && *cols != 1) && !data.is_empty() {
                 return Err((
                     *line,
@@ -251,10 +256,7 @@ fn camera_from_parts(
         distortion,
     };
     cam.validate().map_err(|(key, value, reason)| {
-        (
-            kline,
-            CalibrationIssue::BadValue { key, value, reason },
-        )
+        (kline, CalibrationIssue::BadValue { key, value, reason })
     })?;
     Ok(cam)
 }
@@ -591,18 +593,33 @@ impl<'a> XmlReader<'a> {
         let mut parts = tag.splitn(2, char::is_whitespace);
         let name = parts.next().unwrap_or("").to_string();
         if !is_key(&name) {
-            return Err((line, CalibrationIssue::Syntax { expected: "an element name" }));
+            return Err((
+                line,
+                CalibrationIssue::Syntax {
+                    expected: "an element name",
+                },
+            ));
         }
         let mut attrs = Vec::new();
         let mut a = parts.next().unwrap_or("").trim();
         while !a.is_empty() {
             let Some((k, v)) = a.split_once('=') else {
-                return Err((line, CalibrationIssue::Syntax { expected: "attr=\"value\"" }));
+                return Err((
+                    line,
+                    CalibrationIssue::Syntax {
+                        expected: "attr=\"value\"",
+                    },
+                ));
             };
             let v = v.trim_start();
             let q = v.chars().next().filter(|c| *c == '"' || *c == '\'');
             let Some(q) = q else {
-                return Err((line, CalibrationIssue::Syntax { expected: "a quoted attribute value" }));
+                return Err((
+                    line,
+                    CalibrationIssue::Syntax {
+                        expected: "a quoted attribute value",
+                    },
+                ));
             };
             let close = v[1..].find(q).ok_or((
                 line,
@@ -844,7 +861,7 @@ distortion_coefficients: {rows: 1, cols: 5, data: [0.1, -0.2, 0.0, 0.0, 0.0]}
         assert!((y.fx - 1210.4938432581558).abs() < 1e-9);
         assert!((y.cy - 483.50921630859375).abs() < 1e-9);
         assert!((y.distortion.k3 + 0.01047137975692749).abs() < 1e-12);
-        assert!((y.distortion.p2 + 7.6998269557952881e-04).abs() < 1e-15);
+        assert!((y.distortion.p2 + 7.699_826_955_795_288e-4).abs() < 1e-15);
     }
 
     #[test]
@@ -861,9 +878,17 @@ distortion_coefficients: {rows: 1, cols: 5, data: [0.1, -0.2, 0.0, 0.0, 0.0]}
             let b = parse_calibration(&text).expect("round trip");
             // serde_json's default float parser may differ in the last bit.
             let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
-            assert!(close(b.fx, c.fx) && close(b.fy, c.fy) && close(b.cx, c.cx), "{text}");
+            assert!(
+                close(b.fx, c.fx) && close(b.fy, c.fy) && close(b.cx, c.cx),
+                "{text}"
+            );
             assert!(close(b.cy, c.cy) && (b.width, b.height) == (c.width, c.height));
-            for (x, y) in b.distortion.to_opencv().iter().zip(c.distortion.to_opencv()) {
+            for (x, y) in b
+                .distortion
+                .to_opencv()
+                .iter()
+                .zip(c.distortion.to_opencv())
+            {
                 assert!(close(*x, y), "{text}");
             }
         }
@@ -901,12 +926,17 @@ distortion_coefficients: {rows: 1, cols: 5, data: [0.1, -0.2, 0.0, 0.0, 0.0]}
         let (_, what) = parse_calibration(&negative).expect_err("negative focal");
         assert!(matches!(what, CalibrationIssue::BadValue { key: "fx", .. }));
 
-        let six = OPENCV_YAML.replace("rows: 5", "rows: 6").replace(
-            "-1.0471379756927490e-02 ]",
-            "-1.0471379756927490e-02, 0. ]",
-        );
+        let six = OPENCV_YAML
+            .replace("rows: 5", "rows: 6")
+            .replace("-1.0471379756927490e-02 ]", "-1.0471379756927490e-02, 0. ]");
         let (_, what) = parse_calibration(&six).expect_err("6 coefficients");
-        assert!(matches!(what, CalibrationIssue::BadShape { key: "distortion_coefficients", .. }));
+        assert!(matches!(
+            what,
+            CalibrationIssue::BadShape {
+                key: "distortion_coefficients",
+                ..
+            }
+        ));
 
         let (_, what) = parse_calibration("\u{1}garbage").expect_err("garbage");
         assert_eq!(what, CalibrationIssue::UnknownFormat);

@@ -110,7 +110,11 @@ fn trace_border(
     limit: usize,
 ) -> Vec<Point2<f64>> {
     let inside = |x: isize, y: isize| {
-        x >= 0 && y >= 0 && x < w as isize && y < h as isize && labels[y as usize * w + x as usize] == id
+        x >= 0
+            && y >= 0
+            && x < w as isize
+            && y < h as isize
+            && labels[y as usize * w + x as usize] == id
     };
     let s = (start.0 as isize, start.1 as isize);
     let mut out = vec![Point2::new(s.0 as f64, s.1 as f64)];
@@ -253,19 +257,20 @@ pub(crate) fn refine_by_edges(
                 })
                 .collect();
             let grad: Vec<f64> = (1..steps).map(|i| prof[i + 1] - prof[i - 1]).collect();
-            let Some((gi, &gmax)) = grad
-                .iter()
-                .enumerate()
-                .max_by(|x, y| x.1.total_cmp(y.1))
+            let Some((gi, &gmax)) = grad.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1))
             else {
                 continue;
             };
-            if !(gmax > 0.02) || gi == 0 || gi + 1 >= grad.len() {
+            if gmax.is_nan() || gmax <= 0.02 || gi == 0 || gi + 1 >= grad.len() {
                 continue;
             }
             let (l, r) = (grad[gi - 1], grad[gi + 1]);
             let den = l - 2.0 * gmax + r;
-            let off = if den < 0.0 { (0.5 * (l - r) / den).clamp(-0.5, 0.5) } else { 0.0 };
+            let off = if den < 0.0 {
+                (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            };
             let o = -reach + (gi as f64 + 1.0 + off) * 0.5;
             let q = base + normal * o;
             pts.push(to_ideal(Point2::from(q)).coords);
@@ -280,7 +285,11 @@ pub(crate) fn refine_by_edges(
             cov += d * d.transpose();
         }
         let eig = cov.symmetric_eigen();
-        let imax = if eig.eigenvalues[0] > eig.eigenvalues[1] { 0 } else { 1 };
+        let imax = if eig.eigenvalues[0] > eig.eigenvalues[1] {
+            0
+        } else {
+            1
+        };
         let ld = eig.eigenvectors.column(imax).into_owned();
         lines[k] = (m, ld);
     }
@@ -345,13 +354,23 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
         if comp.min.0 == 0 || comp.min.1 == 0 || comp.max.0 + 1 == w || comp.max.1 + 1 == h {
             continue;
         }
-        let contour = trace_border(&labels, w, h, ci as u32 + 1, comp.start, 4 * comp.count + 16);
+        let contour = trace_border(
+            &labels,
+            w,
+            h,
+            ci as u32 + 1,
+            comp.start,
+            4 * comp.count + 16,
+        );
         let Some(idx) = fit_quad(&contour, o.max_side_deviation) else {
             continue;
         };
         // The traced pixels are the dark pixels on the border: move each corner half a pixel
         // outwards, towards the true boundary, before refinement.
-        let cen = idx.iter().fold(Vector2::zeros(), |a, &i| a + contour[i].coords) / 4.0;
+        let cen = idx
+            .iter()
+            .fold(Vector2::zeros(), |a, &i| a + contour[i].coords)
+            / 4.0;
         let rough = idx.map(|i| {
             let p = contour[i].coords;
             let d = (p - cen).try_normalize(1e-9).unwrap_or_else(Vector2::zeros);
@@ -360,7 +379,9 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
         if !is_convex(&rough) || shoelace(&rough) <= 0.0 {
             continue;
         }
-        let sides: Vec<f64> = (0..4).map(|k| (rough[(k + 1) % 4] - rough[k]).norm()).collect();
+        let sides: Vec<f64> = (0..4)
+            .map(|k| (rough[(k + 1) % 4] - rough[k]).norm())
+            .collect();
         let (smin, smax) = sides
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));

@@ -39,7 +39,9 @@ pub const THESIS_MAX_POINTS: usize = 50;
 fn interior_angle(prev: Point2<f64>, at: Point2<f64>, next: Point2<f64>) -> f64 {
     let a = prev - at;
     let b = next - at;
-    (a.dot(&b) / (a.norm() * b.norm()).max(1e-12)).clamp(-1.0, 1.0).acos()
+    (a.dot(&b) / (a.norm() * b.norm()).max(1e-12))
+        .clamp(-1.0, 1.0)
+        .acos()
 }
 
 /// Alg. 1's tests and fitness for an ordered 4-point set; `None` when rejected.
@@ -86,12 +88,19 @@ pub fn points_of_interest(img: &GrayImage) -> Vec<Point2<f64>> {
         max_corners: THESIS_MAX_POINTS,
         ..HarrisOptions::default()
     };
-    detect_corners(img, &o).into_iter().map(|c| c.position).collect()
+    detect_corners(img, &o)
+        .into_iter()
+        .map(|c| c.position)
+        .collect()
 }
 
 /// Enumerates 4-point sets of `pts` and returns the best [`THESIS_BEST`] disjoint ones that
 /// pass Alg. 1 (and the contrast test), best first, with the number of sets evaluated.
-pub fn best_sets(img: &GrayImage, pts: &[Point2<f64>], min_contrast: f32) -> (Vec<([usize; 4], f64)>, u64) {
+pub fn best_sets(
+    img: &GrayImage,
+    pts: &[Point2<f64>],
+    min_contrast: f32,
+) -> (Vec<([usize; 4], f64)>, u64) {
     let p = pts.len();
     // A side is shorter than half the perimeter, and perimeter² ≤ 4π·area_max/roundness_min.
     let max_side = 0.5 * (4.0 * std::f64::consts::PI * MAX_AREA_PX2 / MIN_ROUNDNESS).sqrt();

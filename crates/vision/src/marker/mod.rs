@@ -20,7 +20,9 @@ pub const INSIDE_SCALE: f64 = 0.85;
 pub const OUTSIDE_SCALE: f64 = 1.12;
 
 /// How marker candidates are formed.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum MarkerMode {
     /// Dark regions by adaptive threshold, outer borders traced, quads fitted and refined to
@@ -80,7 +82,13 @@ pub struct Quad {
 impl Quad {
     /// The centre (mean of the corners), px.
     pub fn centre(&self) -> Point2<f64> {
-        Point2::from(self.corners_px.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / 4.0)
+        Point2::from(
+            self.corners_px
+                .iter()
+                .map(|p| p.coords)
+                .sum::<nalgebra::Vector2<f64>>()
+                / 4.0,
+        )
     }
 
     /// Mean side length, px.

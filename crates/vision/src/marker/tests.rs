@@ -45,7 +45,11 @@ fn contour_mode_finds_all_markers_with_subpixel_corners() {
             let e = e.unwrap_or_else(|| panic!("frame {frame}: marker {i} not found"));
             worst = worst.max(e);
         }
-        assert!(quads.len() <= specs.len() + 1, "frame {frame}: {} quads", quads.len());
+        assert!(
+            quads.len() <= specs.len() + 1,
+            "frame {frame}: {} quads",
+            quads.len()
+        );
     }
     assert!(worst < 0.5, "worst corner error {worst} px");
 }
@@ -104,7 +108,13 @@ fn wrong_image_size_is_refused() {
     let cam = flea2_camera();
     let img = GrayImage::filled(100, 100, 0.5);
     assert!(matches!(
-        detect_markers(&img, &cam, 9.0, &DetectorOptions::default(), PoseMethod::Ippe),
+        detect_markers(
+            &img,
+            &cam,
+            9.0,
+            &DetectorOptions::default(),
+            PoseMethod::Ippe
+        ),
         Err(Error::ImageSize { .. })
     ));
 }

@@ -2,7 +2,9 @@
 //! equations: the homography's Jacobian at the square's centre determines the rotation up to
 //! a reflection of the plane normal about the line of sight, giving the two planar minima.
 
-use nalgebra::{Matrix2, Matrix3, Point2, SMatrix, SVector, Unit, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{
+    Matrix2, Matrix3, Point2, SMatrix, SVector, Unit, UnitQuaternion, Vector2, Vector3,
+};
 
 /// The homography `H` (`H[2][2] = 1`) mapping the unit square `(±1, ±1)` in corner order to
 /// the normalised image points. `None` when degenerate.
@@ -29,7 +31,10 @@ fn square_homography(img: &[Point2<f64>; 4]) -> Option<Matrix3<f64>> {
 fn ray_rotation(p: f64, q: f64) -> Matrix3<f64> {
     let s = Vector3::new(p, q, 1.0).normalize();
     UnitQuaternion::rotation_between(&Vector3::z(), &s)
-        .or_else(|| Unit::try_new(Vector3::x(), 0.0).map(|ax| UnitQuaternion::from_axis_angle(&ax, std::f64::consts::PI)))
+        .or_else(|| {
+            Unit::try_new(Vector3::x(), 0.0)
+                .map(|ax| UnitQuaternion::from_axis_angle(&ax, std::f64::consts::PI))
+        })
         .map(|q| q.to_rotation_matrix().into_inner())
         .unwrap_or_else(Matrix3::identity)
 }
@@ -50,12 +55,16 @@ pub(crate) fn ippe_rotations(j: &Matrix2<f64>, v: Vector2<f64>) -> Option<[Matri
     let ata = a * a.transpose();
     let (p, q, r) = (ata[(0, 0)], ata[(0, 1)], ata[(1, 1)]);
     let gamma2 = 0.5 * (p + r + ((p - r) * (p - r) + 4.0 * q * q).sqrt());
-    if !(gamma2 > f64::EPSILON) || !gamma2.is_finite() {
+    if !gamma2.is_finite() || gamma2 <= f64::EPSILON {
         return None;
     }
     let rt = a / gamma2.sqrt();
-    let b0 = (1.0 - rt[(0, 0)].powi(2) - rt[(1, 0)].powi(2)).max(0.0).sqrt();
-    let mut b1 = (1.0 - rt[(0, 1)].powi(2) - rt[(1, 1)].powi(2)).max(0.0).sqrt();
+    let b0 = (1.0 - rt[(0, 0)].powi(2) - rt[(1, 0)].powi(2))
+        .max(0.0)
+        .sqrt();
+    let mut b1 = (1.0 - rt[(0, 1)].powi(2) - rt[(1, 1)].powi(2))
+        .max(0.0)
+        .sqrt();
     // Orthogonal first two columns: r00 r01 + r10 r11 + b0 b1 = 0.
     if -(rt[(0, 0)] * rt[(0, 1)] + rt[(1, 0)] * rt[(1, 1)]) < 0.0 {
         b1 = -b1;

@@ -38,7 +38,9 @@ use nalgebra::{Matrix3, Point2, Rotation3, UnitQuaternion, Vector3};
 use crate::Camera;
 
 /// Which P4P solver to use.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum PoseMethod {
     /// IPPE (Collins & Bartoli) with Gauss-Newton polish; both minima.
@@ -57,7 +59,7 @@ pub const AMBIGUOUS_RATIO: f64 = 2.0;
 
 /// Absolute slack (px RMS) added to [`AMBIGUOUS_RATIO`] so that noise-free near-ties count
 /// as ambiguous.
-pub const AMBIGUOUS_SLACK_PX: f64 = 0.25;
+pub const AMBIGUOUS_SLACK_PX: f64 = 0.05;
 
 /// Gauss-Newton iterations of the image-error polish.
 pub const REFINE_ITERATIONS: usize = 10;
@@ -87,9 +89,8 @@ pub struct PoseCandidate {
 impl PoseCandidate {
     /// As a unit dual quaternion.
     pub fn camera_from_marker(&self) -> DualQuat {
-        let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            self.rotation,
-        ));
+        let rot =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.rotation));
         DualQuat::from_rotation_translation(&rot, &self.translation)
     }
 
@@ -187,7 +188,12 @@ pub fn solve_square(
     focal_px: f64,
     method: PoseMethod,
 ) -> Result<PoseEstimate, PoseFailure> {
-    if !normalized.iter().all(|p| p.x.is_finite() && p.y.is_finite()) || !(side_mm > 0.0) {
+    if !normalized
+        .iter()
+        .all(|p| p.x.is_finite() && p.y.is_finite())
+        || side_mm.is_nan()
+        || side_mm <= 0.0
+    {
         return Err(PoseFailure::Degenerate);
     }
     let model = square_corners(side_mm);
@@ -211,7 +217,8 @@ pub fn solve_square(
                 .collect()
         }
         PoseMethod::OrthogonalIteration => {
-            let r0 = oi::weak_perspective_start(&model, normalized).ok_or(PoseFailure::Degenerate)?;
+            let r0 =
+                oi::weak_perspective_start(&model, normalized).ok_or(PoseFailure::Degenerate)?;
             let (r, t, _) = oi::orthogonal_iteration(&model, normalized, &r0);
             vec![make((r, t))]
         }
@@ -299,17 +306,11 @@ pub(crate) fn refine(
             let x = rp + t;
             let iz = 1.0 / x.z;
             let res = nalgebra::Vector2::new(x.x * iz - u.x, x.y * iz - u.y);
-            let dpi = nalgebra::Matrix2x3::new(
-                iz,
-                0.0,
-                -x.x * iz * iz,
-                0.0,
-                iz,
-                -x.y * iz * iz,
-            );
+            let dpi = nalgebra::Matrix2x3::new(iz, 0.0, -x.x * iz * iz, 0.0, iz, -x.y * iz * iz);
             let mut dx = nalgebra::Matrix3x6::<f64>::zeros();
             dx.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&rp)));
-            dx.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+            dx.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&Matrix3::identity());
             let j = dpi * dx;
             jtj += j.transpose() * j;
             jtr += j.transpose() * res;
@@ -346,8 +347,8 @@ pub(crate) fn refine(
     (r, t)
 }
 
-/// Projects `r` onto SO(3) (nearest proper rotation in the Frobenius norm).
-pub(crate) fn nearest_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+/// Projects `m` onto SO(3) (nearest proper rotation in the Frobenius norm).
+pub fn nearest_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let svd = m.svd(true, true);
     let (u, vt) = (svd.u?, svd.v_t?);
     let d = (u * vt).determinant().signum();

@@ -94,12 +94,11 @@ fn oi_run(pr: &OiProblem<'_>, r0: &Matrix3<f64>) -> (Matrix3<f64>, Vector3<f64>,
     let mut t = pr.t_of(&r);
     let mut err = pr.error(&r, &t);
     for it in 0..OI_MAX_ITERATIONS {
-        let q: Vec<Vector3<f64>> = pr
-            .v
-            .iter()
-            .zip(pr.model)
-            .map(|(vi, p)| vi * (r * p + t))
-            .collect();
+        let q: Vec<Vector3<f64>> =
+            pr.v.iter()
+                .zip(pr.model)
+                .map(|(vi, p)| vi * (r * p + t))
+                .collect();
         let Some(r_new) = absolute_orientation(pr.model, &q) else {
             return (r, t, it);
         };
@@ -184,7 +183,9 @@ pub(crate) fn rpp(
         }
     }
     // The minimum farthest (in angle) from OI's own β, among those with a plausible error.
-    let wrap = |d: f64| (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let wrap = |d: f64| {
+        (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
     let second = minima
         .into_iter()
         .filter(|b| wrap(b - b1).abs() > 2.0 * step)
