@@ -4,7 +4,13 @@
 //! * A [`TreeModel`] is a common chain followed by parallel branches (thesis Fig. 4.2), each
 //!   joint's axis a Plücker [`Line`](handsynth_dualquat::Line) in the reference
 //!   configuration (all angles zero), each branch ending in a tool (the nail).
-//! * Forward kinematics is the product of exponentials ([`fk_branch`], eqs. 4.27, 4.28).
+//! * Forward kinematics is the product of exponentials ([`fk_branch`], eqs. 4.27, 4.28); the
+//!   D-H form ([`dh`], eqs. 2.1, 2.2) converts both ways and agrees to 1e-12.
+//! * [`hand::nominal_hand`]: the 26-DoF hand of thesis Tables 2.2-2.6 (readings documented
+//!   in [`hand`] and `docs/THESIS-MAP.md`).
+//! * [`gen`]: synthetic tasks as the thesis's `gen_data` (App. D.3) and personalised subjects.
+//! * [`io`]: JSON (`handsynth.model/1`, `handsynth.task/1`), the thesis's text format
+//!   (App. D.2), URDF. Bad input is refused with the file, line and what was expected.
 //! * Units: mm, rad. Joint order everywhere: common joints, then each branch's, proximal to
 //!   distal.
 //!
