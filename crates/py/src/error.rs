@@ -31,6 +31,8 @@ pub enum Error {
     DualQuat(handsynth_dualquat::Error),
     /// From `handsynth-kinematics`.
     Kinematics(handsynth_kinematics::Error),
+    /// From `handsynth-synth`.
+    Synth(handsynth_synth::Error),
     /// A refusal by the bindings themselves (array shapes, argument values).
     Value(String),
     /// An error already raised on the Python side (a callback's exception), passed through.
@@ -56,6 +58,16 @@ impl From<handsynth_kinematics::Error> for Error {
     }
 }
 
+impl From<handsynth_synth::Error> for Error {
+    fn from(e: handsynth_synth::Error) -> Self {
+        match e {
+            // keep the kinematics mapping (I/O errors become OSError)
+            handsynth_synth::Error::Kinematics(k) => Error::Kinematics(k),
+            e => Error::Synth(e),
+        }
+    }
+}
+
 impl From<PyErr> for Error {
     fn from(e: PyErr) -> Self {
         Error::Python(e)
@@ -78,6 +90,7 @@ impl From<Error> for PyErr {
                 handsynth_kinematics::Error::Io { source, .. } => io_to_py(e.to_string(), source),
                 _ => HandsynthError::new_err(e.to_string()),
             },
+            Error::Synth(e) => HandsynthError::new_err(e.to_string()),
             Error::Value(m) => HandsynthError::new_err(m),
             Error::Python(e) => e,
         }

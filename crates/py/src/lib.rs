@@ -3,7 +3,7 @@
 //!
 //! # Layout (maturin "mixed" project)
 //! * `src/` — this crate, a `cdylib` named `_native`; one file per wrapped crate
-//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`, `files.rs`: handsynth-kinematics), plus `arrays.rs`
+//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`, `files.rs`: handsynth-kinematics; `synth.rs`: handsynth-synth), plus `arrays.rs`
 //!   (numpy conversions with shape checks) and `error.rs` (the one error mapping).
 //! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
 //!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
@@ -40,6 +40,7 @@ mod dq;
 mod error;
 mod files;
 mod kin;
+mod synth;
 mod task;
 
 use pyo3::prelude::*;
@@ -72,5 +73,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(files::generate_task, m)?)?;
     m.add_function(wrap_pyfunction!(files::random_subject, m)?)?;
     m.add_function(wrap_pyfunction!(files::subject_defaults, m)?)?;
+    m.add_class::<synth::PySolution>()?;
+    m.add_class::<synth::PyDims>()?;
+    m.add_function(wrap_pyfunction!(synth::solve, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::solve_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::dims, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::tree_dims, m)?)?;
     Ok(())
 }

@@ -12,6 +12,8 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
 * Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON or URDF),
   :func:`load_task`, :func:`save_task` (``handsynth.task/1`` JSON or the thesis's text
   folders), :func:`save_task_thesis`.
+* Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; system dimensions
+  :func:`dims`, :func:`tree_dims` -> :class:`Dims`.
 
 Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
 ``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
@@ -36,10 +38,12 @@ import numpy as np
 from . import _native
 from ._native import (
     UNIT_TOLERANCE,
+    Dims,
     DualQuat,
     HandsynthError,
     Line,
     ScrewMotion,
+    Solution,
     Task,
     TreeModel,
     __version__,
@@ -47,14 +51,17 @@ from ._native import (
 
 __all__ = [
     "UNIT_TOLERANCE",
+    "Dims",
     "DualQuat",
     "HandsynthError",
     "Line",
     "ScrewMotion",
+    "Solution",
     "Task",
     "TreeModel",
     "__version__",
     "axes_at",
+    "dims",
     "exp_revolute",
     "fk_all",
     "generate_angles",
@@ -69,7 +76,10 @@ __all__ = [
     "save_task",
     "save_task_thesis",
     "sclerp",
+    "solve",
+    "solve_defaults",
     "subject_defaults",
+    "tree_dims",
 ]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -204,3 +214,72 @@ def random_subject(
 def subject_defaults() -> Tuple[float, float, float, float]:
     return _native.subject_defaults()
 
+
+#: A progress callback of :func:`solve`: receives one dict per LM iteration, returns True
+#: to stop.
+ProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
+
+
+@_doc_from(_native.solve)
+def solve(
+    task: Task,
+    model: TreeModel,
+    *,
+    tolerance: float = 1e-10,
+    max_iterations: int = 200,
+    jacobian: str = "analytic",
+    linear: str = "schur",
+    initial_lambda: float = 1e-3,
+    cost_floor: float = 1e-24,
+    rot_scale: float = 50.0,
+    prior_schedule: Sequence[float] = (1.0, 1e-2, 0.0),
+    stages: Optional[Sequence[Sequence[str]]] = None,
+    restarts: int = 3,
+    restart_sigma: float = 0.05,
+    accept_rms: float = 1e-6,
+    seed: int = 1,
+    rank_tolerance: float = 1e-10,
+    progress: Optional[ProgressCallback] = None,
+) -> Solution:
+    # The defaults above are the Rust library's (tests/test_solve.py checks them against
+    # solve_defaults()).
+    return _native.solve(
+        task,
+        model,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        jacobian=jacobian,
+        linear=linear,
+        initial_lambda=initial_lambda,
+        cost_floor=cost_floor,
+        rot_scale=rot_scale,
+        prior_schedule=list(prior_schedule),
+        stages=None if stages is None else [list(s) for s in stages],
+        restarts=restarts,
+        restart_sigma=restart_sigma,
+        accept_rms=accept_rms,
+        seed=seed,
+        rank_tolerance=rank_tolerance,
+        progress=progress,
+    )
+
+
+@_doc_from(_native.solve_defaults)
+def solve_defaults() -> Dict[str, Any]:
+    return _native.solve_defaults()
+
+
+@_doc_from(_native.dims)
+def dims(model: TreeModel, *, frames: Optional[int] = None, common_solved: bool = False) -> Dims:
+    return _native.dims(model, frames=frames, common_solved=common_solved)
+
+
+@_doc_from(_native.tree_dims)
+def tree_dims(
+    common: int,
+    branch_joints: Sequence[int],
+    *,
+    frames: Optional[int] = None,
+    common_solved: bool = False,
+) -> Dims:
+    return _native.tree_dims(common, list(branch_joints), frames=frames, common_solved=common_solved)

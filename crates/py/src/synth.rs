@@ -1,0 +1,566 @@
+//! Synthesis (`solve`) and system dimensions (`dims`) of `handsynth-synth`.
+
+use handsynth_synth::{
+    self as hsy, dims as hdims, Control, JacobianMode, LinearSolver, SolveOptions, Termination,
+};
+use pyo3::exceptions::PyKeyboardInterrupt;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::arrays::{self, ArrayIn};
+use crate::dq::PyDualQuat;
+use crate::error::{Error, Result};
+use crate::kin::PyTreeModel;
+use crate::task::PyTask;
+use numpy::PyArrayDyn;
+
+fn jacobian_from_str(s: &str) -> Result<JacobianMode> {
+    match s {
+        "analytic" => Ok(JacobianMode::Analytic),
+        "fd" => Ok(JacobianMode::FiniteDifference),
+        _ => Err(Error::value(format!(
+            "jacobian: expected \"analytic\" or \"fd\", got {s:?}"
+        ))),
+    }
+}
+
+fn jacobian_str(j: JacobianMode) -> &'static str {
+    match j {
+        JacobianMode::Analytic => "analytic",
+        JacobianMode::FiniteDifference => "fd",
+    }
+}
+
+fn linear_from_str(s: &str) -> Result<LinearSolver> {
+    match s {
+        "schur" => Ok(LinearSolver::Schur),
+        "dense" => Ok(LinearSolver::Dense),
+        _ => Err(Error::value(format!(
+            "linear: expected \"schur\" or \"dense\", got {s:?}"
+        ))),
+    }
+}
+
+fn linear_str(l: LinearSolver) -> &'static str {
+    match l {
+        LinearSolver::Schur => "schur",
+        LinearSolver::Dense => "dense",
+    }
+}
+
+fn termination_str(t: Termination) -> &'static str {
+    match t {
+        Termination::SmallCost => "small_cost",
+        Termination::SmallReduction => "small_reduction",
+        Termination::SmallStep => "small_step",
+        Termination::MaxIterations => "max_iterations",
+        Termination::Stalled => "stalled",
+        Termination::Stopped => "stopped",
+    }
+}
+
+/// The library's default solve options as a dict (the keyword arguments of :func:`solve`).
+#[pyfunction]
+pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let o = SolveOptions::default();
+    let d = PyDict::new(py);
+    d.set_item("tolerance", o.lm.tolerance)?;
+    d.set_item("max_iterations", o.lm.max_iterations)?;
+    d.set_item("jacobian", jacobian_str(o.lm.jacobian))?;
+    d.set_item("linear", linear_str(o.lm.linear))?;
+    d.set_item("initial_lambda", o.lm.initial_lambda)?;
+    d.set_item("cost_floor", o.lm.cost_floor)?;
+    d.set_item("rot_scale", o.rot_scale)?;
+    d.set_item("prior_schedule", o.prior_schedule.clone())?;
+    d.set_item(
+        "stages",
+        o.stages
+            .iter()
+            .map(|s| s.branches.clone())
+            .collect::<Vec<_>>(),
+    )?;
+    d.set_item("restarts", o.restarts)?;
+    d.set_item("restart_sigma", o.restart_sigma)?;
+    d.set_item("accept_rms", o.accept_rms)?;
+    d.set_item("seed", o.seed)?;
+    d.set_item("rank_tolerance", o.rank_tolerance)?;
+    Ok(d)
+}
+
+/// The result of :func:`solve`: the fitted model, the angles of every frame, and how they were
+/// found.
+#[pyclass(name = "Solution", module = "handsynth", frozen)]
+pub struct PySolution {
+    sol: hsy::Solution,
+    interrupted: bool,
+}
+
+#[pymethods]
+impl PySolution {
+    /// The fitted model in the data's frame; its reference configuration is frame 1 (angles
+    /// zero), its tools the marker poses of frame 1.
+    #[getter]
+    fn model(&self) -> PyTreeModel {
+        PyTreeModel(self.sol.model.clone())
+    }
+
+    /// Joint angles (rad) of every frame relative to frame 1, shape (m, r); row 0 is zeros.
+    #[getter]
+    fn angles<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+        let r = self.sol.model.dof();
+        let data: Vec<f64> = self.sol.angles.iter().flatten().copied().collect();
+        arrays::to_py(py, data, &[self.sol.angles.len(), r])
+    }
+
+    /// Final cost ``½ Σ r²`` without the prior.
+    #[getter]
+    fn cost(&self) -> f64 {
+        self.sol.cost
+    }
+
+    /// RMS nail position error (mm) over all observed poses.
+    #[getter]
+    fn rms_position(&self) -> f64 {
+        self.sol.rms.0
+    }
+
+    /// RMS nail rotation error (rad) over all observed poses.
+    #[getter]
+    fn rms_rotation(&self) -> f64 {
+        self.sol.rms.1
+    }
+
+    /// RMS nail position error (mm) of the initialisation (nominal axes, IK angles).
+    #[getter]
+    fn initial_rms_position(&self) -> f64 {
+        self.sol.initial.rms_position
+    }
+
+    /// The estimated base transform ``data_from_model`` of the initialisation.
+    #[getter]
+    fn initial_base(&self) -> PyDualQuat {
+        PyDualQuat(self.sol.initial.base)
+    }
+
+    /// Wall time, s.
+    #[getter]
+    fn seconds(&self) -> f64 {
+        self.sol.seconds
+    }
+
+    /// Attempts made (1 + restarts used).
+    #[getter]
+    fn attempts(&self) -> usize {
+        self.sol.attempts
+    }
+
+    /// True when the solve was stopped early (by the progress callback or by
+    /// KeyboardInterrupt); the result is the best found so far.
+    #[getter]
+    fn stopped(&self) -> bool {
+        self.sol.stopped
+    }
+
+    /// True when KeyboardInterrupt (Ctrl-C) stopped the solve.
+    #[getter]
+    fn interrupted(&self) -> bool {
+        self.interrupted
+    }
+
+    /// Every LM run of the attempt kept, in order: dicts with ``iterations``,
+    /// ``initial_cost``, ``final_cost``, ``termination`` (``"small_cost"``,
+    /// ``"small_reduction"``, ``"small_step"``, ``"max_iterations"``, ``"stalled"``,
+    /// ``"stopped"``), ``converged``, ``seconds`` and ``costs`` (cost after each iteration,
+    /// an (iterations,) array).
+    #[getter]
+    fn runs<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for r in &self.sol.runs {
+            let d = PyDict::new(py);
+            d.set_item("iterations", r.iterations)?;
+            d.set_item("initial_cost", r.initial_cost)?;
+            d.set_item("final_cost", r.final_cost)?;
+            d.set_item("termination", termination_str(r.termination))?;
+            d.set_item("converged", r.termination.converged())?;
+            d.set_item("seconds", r.seconds)?;
+            let costs: Vec<f64> = r.history.iter().map(|i| i.cost).collect();
+            let n = costs.len();
+            d.set_item("costs", arrays::to_py(py, costs, &[n])?)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// The identifiability report: a dict with ``parameters`` (4 per free axis), ``rank``,
+    /// ``condition``, ``min_relative_eigenvalue``, ``residual_variance``, ``undetermined``
+    /// (list of ``(joint, "direction" | "position", null_share)``) and ``std_devs`` (list of
+    /// ``(joint, direction_rad or None, position_mm or None)``).
+    #[getter]
+    fn identifiability<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let id = &self.sol.identifiability;
+        let d = PyDict::new(py);
+        d.set_item("parameters", id.parameters)?;
+        d.set_item("rank", id.rank)?;
+        d.set_item("condition", id.condition)?;
+        d.set_item("min_relative_eigenvalue", id.min_relative_eigenvalue)?;
+        d.set_item("residual_variance", id.residual_variance)?;
+        let und: Vec<(String, &str, f64)> = id
+            .undetermined
+            .iter()
+            .map(|u| {
+                let kind = match u.kind {
+                    hsy::quality::ParamKind::Direction => "direction",
+                    hsy::quality::ParamKind::Position => "position",
+                };
+                (u.joint.clone(), kind, u.null_share)
+            })
+            .collect();
+        d.set_item("undetermined", und)?;
+        let std: Vec<(String, Option<f64>, Option<f64>)> = id
+            .std_devs
+            .iter()
+            .map(|s| (s.joint.clone(), s.direction, s.position))
+            .collect();
+        d.set_item("std_devs", std)?;
+        Ok(d)
+    }
+
+    /// Errors of every fitted axis against true axes in the same frame and configuration
+    /// (frame 1, e.g. ``axes_at(truth_model, truth_angles[0])`` for a synthetic task in the
+    /// model frame), measured at the fitted anchor points near each joint.
+    ///
+    /// Parameters
+    /// ----------
+    /// truth_axes : array_like, shape (r, 6)
+    ///     Plücker rows ``[direction, moment]``.
+    ///
+    /// Returns
+    /// -------
+    /// (names, direction_errors, position_errors): joint names, angles (rad, modulo the
+    /// line's sense) and distances (mm) as (r,) arrays. Axis parameters listed as
+    /// undetermined in :attr:`identifiability` are the solver's gauge choice, not a
+    /// measurement, and can differ from the truth by any amount.
+    #[allow(clippy::type_complexity)]
+    fn axis_errors<'py>(
+        &self,
+        py: Python<'py>,
+        truth_axes: ArrayIn<'py>,
+    ) -> Result<(
+        Vec<String>,
+        Bound<'py, PyArrayDyn<f64>>,
+        Bound<'py, PyArrayDyn<f64>>,
+    )> {
+        let truth = arrays::lines("truth_axes", &truth_axes)?;
+        let fitted = self.sol.state.lines();
+        if truth.len() != fitted.len() {
+            return Err(Error::value(format!(
+                "truth_axes: {} rows for a solution of {} joints",
+                truth.len(),
+                fitted.len()
+            )));
+        }
+        let names = self.sol.model.qualified_joint_names();
+        let near: Vec<_> = self.sol.state.axes.iter().map(|a| a.point).collect();
+        let errs = hsy::quality::axis_errors(&names, &fitted, &near, &truth);
+        let n = errs.len();
+        let dir: Vec<f64> = errs.iter().map(|e| e.direction).collect();
+        let pos: Vec<f64> = errs.iter().map(|e| e.position).collect();
+        Ok((
+            errs.into_iter().map(|e| e.joint).collect(),
+            arrays::to_py(py, dir, &[n])?,
+            arrays::to_py(py, pos, &[n])?,
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Solution(dof={}, frames={}, rms_position={:.3e} mm, rms_rotation={:.3e} rad, attempts={}, stopped={}, seconds={:.2})",
+            self.sol.model.dof(),
+            self.sol.angles.len(),
+            self.sol.rms.0,
+            self.sol.rms.1,
+            self.sol.attempts,
+            self.sol.stopped,
+            self.sol.seconds
+        )
+    }
+}
+
+/// The dict passed to the progress callback.
+fn progress_dict<'py>(
+    py: Python<'py>,
+    attempt: usize,
+    run: usize,
+    it: &hsy::Iteration,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("attempt", attempt)?;
+    d.set_item("run", run)?;
+    d.set_item("iteration", it.iteration)?;
+    d.set_item("cost", it.cost)?;
+    d.set_item("lambda", it.lambda)?;
+    d.set_item("step_norm", it.step_norm)?;
+    d.set_item("accepted", it.accepted)?;
+    d.set_item("seconds", it.seconds)?;
+    Ok(d)
+}
+
+/// Fits the joint axes of ``model`` (its topology; its axes as the starting point) to the
+/// nail poses of ``task`` by Levenberg-Marquardt (thesis chapters 4-5): initialisation by
+/// inverse kinematics, a prior toward the initial axes relaxed step by step, then restarts
+/// from perturbed angles while the fit is poor.
+///
+/// Parameters
+/// ----------
+/// task : Task
+///     The measured poses; frame 1 (index 0) is the reference and must observe every branch.
+/// model : TreeModel
+///     The initial model (e.g. :func:`nominal_hand`); only the task's branches are used.
+/// tolerance : float
+///     Stop a run when the relative cost reduction or step is below this, in (0, 1).
+/// max_iterations : int
+///     Iteration limit of each LM run.
+/// jacobian : {"analytic", "fd"}
+///     Exact derivatives or forward differences (MINPACK ``lmdif``).
+/// linear : {"schur", "dense"}
+///     Eliminate the per-frame angles (Schur complement) or solve the whole system.
+/// initial_lambda : float
+///     Initial LM damping, relative to the diagonal.
+/// cost_floor : float
+///     Stop when the cost ``½ Σ r²`` falls below this.
+/// rot_scale : float
+///     ``ℓ``, mm per rad, weighing rotation against position errors.
+/// prior_schedule : sequence of float
+///     Prior weights toward the initial axes, one LM run each (the last should be 0).
+/// stages : sequence of sequence of str, optional
+///     Branch groups solved one after another before the joint solve (thesis §5.2.1).
+/// restarts : int
+///     Extra attempts from perturbed angles when the RMS error exceeds ``accept_rms``.
+/// restart_sigma : float
+///     Standard deviation (rad) of the restart perturbation.
+/// accept_rms : float
+///     RMS nail position error (mm) under which no restart is made.
+/// seed : int
+///     Seed of the restart perturbations.
+/// rank_tolerance : float
+///     Relative eigenvalue under which an axis parameter counts as undetermined.
+/// progress : callable, optional
+///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
+///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
+///     stops the solve. An exception it raises stops the solve and is re-raised.
+///
+/// Returns
+/// -------
+/// Solution
+///     KeyboardInterrupt (Ctrl-C) during the solve stops it and returns the best result so
+///     far, with ``stopped`` and ``interrupted`` set. The GIL is released while solving.
+#[pyfunction]
+#[pyo3(signature = (
+    task, model, *, tolerance = None, max_iterations = None, jacobian = None, linear = None,
+    initial_lambda = None, cost_floor = None, rot_scale = None, prior_schedule = None,
+    stages = None, restarts = None, restart_sigma = None, accept_rms = None, seed = None,
+    rank_tolerance = None, progress = None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve(
+    py: Python<'_>,
+    task: &PyTask,
+    model: &PyTreeModel,
+    tolerance: Option<f64>,
+    max_iterations: Option<usize>,
+    jacobian: Option<&str>,
+    linear: Option<&str>,
+    initial_lambda: Option<f64>,
+    cost_floor: Option<f64>,
+    rot_scale: Option<f64>,
+    prior_schedule: Option<Vec<f64>>,
+    stages: Option<Vec<Vec<String>>>,
+    restarts: Option<usize>,
+    restart_sigma: Option<f64>,
+    accept_rms: Option<f64>,
+    seed: Option<u64>,
+    rank_tolerance: Option<f64>,
+    progress: Option<Py<PyAny>>,
+) -> Result<PySolution> {
+    let mut o = SolveOptions::default();
+    if let Some(v) = tolerance {
+        o.lm.tolerance = v;
+    }
+    if let Some(v) = max_iterations {
+        o.lm.max_iterations = v;
+    }
+    if let Some(v) = jacobian {
+        o.lm.jacobian = jacobian_from_str(v)?;
+    }
+    if let Some(v) = linear {
+        o.lm.linear = linear_from_str(v)?;
+    }
+    if let Some(v) = initial_lambda {
+        o.lm.initial_lambda = v;
+    }
+    if let Some(v) = cost_floor {
+        o.lm.cost_floor = v;
+    }
+    if let Some(v) = rot_scale {
+        o.rot_scale = v;
+    }
+    if let Some(v) = prior_schedule {
+        o.prior_schedule = v;
+    }
+    if let Some(v) = stages {
+        o.stages = v
+            .into_iter()
+            .map(|branches| hsy::Stage { branches })
+            .collect();
+    }
+    if let Some(v) = restarts {
+        o.restarts = v;
+    }
+    if let Some(v) = restart_sigma {
+        o.restart_sigma = v;
+    }
+    if let Some(v) = accept_rms {
+        o.accept_rms = v;
+    }
+    if let Some(v) = seed {
+        o.seed = v;
+    }
+    if let Some(v) = rank_tolerance {
+        o.rank_tolerance = v;
+    }
+    o.validate()?;
+
+    let task = &task.0;
+    let init = &model.0;
+    let mut raised: Option<PyErr> = None;
+    let mut interrupted = false;
+    let result = py.detach(|| {
+        // (the progress type is not exported by handsynth-synth; its fields are used directly)
+        hsy::solve(task, init, &o, &mut |p| {
+            Python::attach(|py| {
+                if let Err(e) = py.check_signals() {
+                    if e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                        interrupted = true;
+                    } else {
+                        raised = Some(e);
+                    }
+                    return Control::Stop;
+                }
+                let Some(cb) = &progress else {
+                    return Control::Continue;
+                };
+                let outcome = progress_dict(py, p.attempt, p.run, p.iteration)
+                    .and_then(|d| cb.call1(py, (d,)))
+                    .and_then(|r| r.is_truthy(py));
+                match outcome {
+                    Ok(true) => Control::Stop,
+                    Ok(false) => Control::Continue,
+                    Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => {
+                        interrupted = true;
+                        Control::Stop
+                    }
+                    Err(e) => {
+                        raised = Some(e);
+                        Control::Stop
+                    }
+                }
+            })
+        })
+    });
+    if let Some(e) = raised {
+        return Err(Error::Python(e));
+    }
+    Ok(PySolution {
+        sol: result?,
+        interrupted,
+    })
+}
+
+/// System dimensions of the design equations (thesis §5.2, eqs. 5.1-5.5, Table 5.2).
+#[pyclass(name = "Dims", module = "handsynth", frozen, get_all)]
+pub struct PyDims {
+    /// Branches ``b``.
+    branches: usize,
+    /// Unknown axes ``r``.
+    dof: usize,
+    /// Frames ``m`` these numbers are for.
+    frames: usize,
+    /// Independent unknowns ``n_x⁰ = r (4 + m − 1)``.
+    nx0: usize,
+    /// Independent equations ``n_f⁰ = 6 b (m − 1)``.
+    nf0: usize,
+    /// All unknowns ``n_x = r (6 + m − 1)`` (eq. 5.1).
+    nx: usize,
+    /// All equations ``n_f = 8 b (m − 1) + 2 r``.
+    nf: usize,
+    /// The fewest frames that determine the system (eq. 5.3); None when ``6 b <= r``.
+    min_frames: Option<usize>,
+    /// ``log10`` of the Bézout bound ``D`` (eq. 5.5).
+    log10_bezout: f64,
+}
+
+impl From<hdims::Dims> for PyDims {
+    fn from(d: hdims::Dims) -> Self {
+        Self {
+            branches: d.branches,
+            dof: d.dof,
+            frames: d.frames,
+            nx0: d.nx0,
+            nf0: d.nf0,
+            nx: d.nx,
+            nf: d.nf,
+            min_frames: d.min_frames,
+            log10_bezout: d.log10_bezout,
+        }
+    }
+}
+
+#[pymethods]
+impl PyDims {
+    fn __repr__(&self) -> String {
+        let min = self
+            .min_frames
+            .map_or_else(|| "None".to_string(), |m| m.to_string());
+        format!(
+            "Dims(branches={}, dof={}, frames={}, nx0={}, nf0={}, nx={}, nf={}, min_frames={min}, log10_bezout={:.1})",
+            self.branches, self.dof, self.frames, self.nx0, self.nf0, self.nx, self.nf,
+            self.log10_bezout
+        )
+    }
+}
+
+/// System dimensions of fitting ``model`` (thesis §5.2, Table 5.2).
+///
+/// Parameters
+/// ----------
+/// model : TreeModel
+///     Its common chain and branches give ``b``, ``r`` and the chain lengths.
+/// frames : int, optional
+///     ``m``; default the minimal number of frames (eq. 5.3), or 1 when none exists.
+/// common_solved : bool
+///     The common chain's axes are already known (not unknowns).
+#[pyfunction]
+#[pyo3(signature = (model, *, frames = None, common_solved = false))]
+pub fn dims(model: &PyTreeModel, frames: Option<usize>, common_solved: bool) -> PyDims {
+    let m = &model.0;
+    hdims::tree_dims(
+        m.common.len(),
+        common_solved,
+        &m.joints_per_branch(),
+        frames,
+    )
+    .into()
+}
+
+/// System dimensions for a tree of ``common`` shared joints and branches of
+/// ``branch_joints[k]`` own joints (thesis Table 5.2 rows); see :func:`dims`.
+#[pyfunction]
+#[pyo3(signature = (common, branch_joints, *, frames = None, common_solved = false))]
+pub fn tree_dims(
+    common: usize,
+    branch_joints: Vec<usize>,
+    frames: Option<usize>,
+    common_solved: bool,
+) -> PyDims {
+    hdims::tree_dims(common, common_solved, &branch_joints, frames).into()
+}

@@ -1,0 +1,150 @@
+"""Synthesis from Python: solve, its options, progress, stopping, and system dimensions."""
+
+import inspect
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import handsynth as hs
+
+
+def test_python_defaults_are_the_library_defaults():
+    sig = inspect.signature(hs.solve)
+    lib = hs.solve_defaults()
+    for name, want in lib.items():
+        got = sig.parameters[name].default
+        if isinstance(want, list):
+            got = list(got) if got is not None else []
+        assert got == want, f"{name}: wrapper default {got!r}, library default {want!r}"
+
+
+def test_solution_is_consistent_with_the_data(synthetic):
+    """Checks the binding, not the solver's basin: a short solve, its outputs recomputed."""
+    truth, q, task = synthetic
+    seen = []
+    sol = hs.solve(task, hs.nominal_hand(), restarts=0, max_iterations=10, progress=seen.append)
+    assert not sol.stopped and not sol.interrupted and sol.attempts == 1
+    assert sol.angles.shape == (30, 26) and not sol.angles[0].any()
+    assert sol.model.dof == 26 and sol.model.branches == task.branches
+    # the reported RMS errors are those of the fitted model moved through the fitted angles
+    pred = hs.fk_all(sol.model, sol.angles)
+    d = np.linalg.norm(pred[1:, :, :3, 3] - task.poses[1:, :, :3, 3], axis=-1)
+    assert sol.rms_position == pytest.approx(np.sqrt((d**2).mean()), rel=1e-9)
+    ang = [
+        hs.pose_distance(hs.DualQuat.from_matrix(pred[f, k]), hs.DualQuat.from_matrix(task.poses[f, k]))[0]
+        for f in range(1, 30)
+        for k in range(5)
+    ]
+    assert sol.rms_rotation == pytest.approx(np.sqrt(np.mean(np.square(ang))), rel=1e-4)
+    assert sol.cost >= 0 and sol.seconds > 0
+    assert sol.initial_rms_position > 0
+    # one progress dict per LM iteration of every run
+    assert len(seen) == sum(r["iterations"] for r in sol.runs) > 0
+    assert set(seen[0]) == {"attempt", "run", "iteration", "cost", "lambda", "step_norm", "accepted", "seconds"}
+    assert [p["cost"] for p in seen][-1] == pytest.approx(sol.runs[-1]["costs"][-1])
+    r = sol.runs[0]
+    assert r["costs"].shape == (r["iterations"],)
+    assert r["termination"] in {"small_cost", "small_reduction", "small_step", "max_iterations", "stalled"}
+    ident = sol.identifiability
+    assert ident["parameters"] == 104 and 0 < ident["rank"] <= 104
+    assert len(ident["std_devs"]) == 26
+    names, dirs, poss = sol.axis_errors(hs.axes_at(truth, q[0]))
+    assert names == sol.model.joint_names and dirs.shape == poss.shape == (26,)
+    assert np.all(dirs >= 0) and np.all(dirs <= np.pi / 2 + 1e-12)
+    with pytest.raises(hs.HandsynthError, match="25 rows for a solution of 26 joints"):
+        sol.axis_errors(hs.axes_at(truth, q[0])[:25])
+    assert "dof=26" in repr(sol)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="handsynth-synth at 38a08e1 does not recover generic subjects from the nominal hand "
+    "(Python: rms 2.5e-2 mm, axis errors up to 1.5 rad; even from the true model its "
+    "initialisation starts at 6.3 mm RMS). Remove this marker when it does.",
+)
+def test_solve_recovers_a_generic_subject(synthetic):
+    truth, q, task = synthetic
+    sol = hs.solve(task, hs.nominal_hand(), restarts=0)
+    assert sol.rms_position < 1e-6, sol
+    names, dirs, poss = sol.axis_errors(hs.axes_at(truth, q[0]))
+    assert dirs.max() < 1e-6 and poss.max() < 1e-5, sol
+
+
+def test_progress_can_stop(synthetic):
+    _, _, task = synthetic
+    calls = []
+
+    def stop_at_third(p):
+        calls.append(p["iteration"])
+        return len(calls) >= 3
+
+    sol = hs.solve(task, hs.nominal_hand(), progress=stop_at_third, restarts=0)
+    assert sol.stopped and not sol.interrupted
+    assert len(calls) == 3
+    assert sol.runs[-1]["termination"] == "stopped"
+    assert np.isfinite(sol.rms_position)
+
+
+def test_callback_exceptions_propagate(synthetic):
+    _, _, task = synthetic
+
+    def boom(p):
+        raise RuntimeError("from the callback")
+
+    with pytest.raises(RuntimeError, match="from the callback"):
+        hs.solve(task, hs.nominal_hand(), progress=boom)
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs pthread_kill")
+def test_keyboard_interrupt_returns_the_best_so_far(synthetic):
+    _, _, task = synthetic
+    main = threading.main_thread().ident
+    sent = []
+
+    def interrupt_once(p):
+        if not sent:
+            sent.append(p["iteration"])
+            # what Ctrl-C does: SIGINT to the main thread, seen by the next signal check
+            signal.pthread_kill(main, signal.SIGINT)
+
+    sol = hs.solve(task, hs.nominal_hand(), progress=interrupt_once, restarts=0)
+    assert sol.interrupted and sol.stopped
+    assert np.isfinite(sol.cost)
+    assert sum(r["iterations"] for r in sol.runs) <= 2
+
+
+def test_options_are_checked(synthetic):
+    _, _, task = synthetic
+    hand = hs.nominal_hand()
+    with pytest.raises(hs.HandsynthError, match="tolerance must be in"):
+        hs.solve(task, hand, tolerance=2.0)
+    with pytest.raises(hs.HandsynthError, match='jacobian: expected "analytic" or "fd"'):
+        hs.solve(task, hand, jacobian="exact")
+    with pytest.raises(hs.HandsynthError, match="prior schedule"):
+        hs.solve(task, hand, prior_schedule=[])
+    with pytest.raises(TypeError):
+        hs.solve(task, hand, 1e-3)  # options are keyword-only
+
+
+def test_too_few_frames_is_an_error(synthetic):
+    truth, q, _ = synthetic
+    short = hs.Task(truth.branches, hs.fk_all(truth, q[:10]))
+    with pytest.raises(hs.HandsynthError, match="need at least 27 frames"):
+        hs.solve(short, hs.nominal_hand())
+
+
+def test_dims_reproduce_table_5_2():
+    d = hs.dims(hs.nominal_hand())
+    assert (d.branches, d.dof, d.min_frames, d.frames) == (5, 26, 27, 27)
+    assert (d.nx0, d.nf0, d.nx, d.nf) == (780, 780, 832, 1092)
+    assert abs(d.log10_bezout - 1058) < 1
+    t = hs.tree_dims(3, [4, 4])
+    assert (t.dof, t.min_frames, t.nx, t.nf) == (11, 45, 550, 726)
+    s = hs.tree_dims(3, [5], common_solved=True)
+    assert (s.dof, s.min_frames) == (5, 21)
+    assert hs.tree_dims(3, [4]).min_frames is None  # 6 b <= r: never determined
+    assert hs.dims(hs.nominal_hand(), frames=40).frames == 40
+    assert "min_frames=Some(27)" not in repr(d) and "min_frames=27" in repr(d)
