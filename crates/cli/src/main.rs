@@ -39,6 +39,10 @@ enum Command {
     Model(cmd::model::Args),
     GenData(cmd::gen_data::Args),
     Inspect(cmd::inspect::Args),
+    Detect(cmd::detect::Args),
+    Track(cmd::track::Args),
+    Render(cmd::render::Args),
+    SimulatePose(cmd::simulate_pose::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -46,6 +50,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(a) => cmd::model::run(a),
         Command::GenData(a) => cmd::gen_data::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),
+        Command::Detect(a) => cmd::detect::run(a),
+        Command::Track(a) => cmd::track::run(a),
+        Command::Render(a) => cmd::render::run(a),
+        Command::SimulatePose(a) => cmd::simulate_pose::run(a),
     }
 }
 

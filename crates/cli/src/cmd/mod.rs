@@ -5,9 +5,14 @@ use std::path::Path;
 
 use anyhow::Context;
 
+pub mod detect;
 pub mod gen_data;
 pub mod inspect;
 pub mod model;
+pub mod render;
+pub mod simulate_pose;
+pub mod track;
+pub mod vision_common;
 
 /// Writes `text` to `path`, or to standard output when `path` is `None`. A closed pipe on
 /// standard output (`handsynth model | head`) is not an error.

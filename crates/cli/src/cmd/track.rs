@@ -1,0 +1,243 @@
+//! `handsynth track`: nail poses through an image sequence, as a task for the solver.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use clap::ValueEnum;
+use handsynth_kinematics::io::{thesis, write_task_json};
+use handsynth_kinematics::{PoseFrame, Task, TASK_SCHEMA};
+use handsynth_vision::marker::DetectorOptions;
+use handsynth_vision::select::{select_frames, SelectOptions};
+use handsynth_vision::sequence::ImageSequence;
+use handsynth_vision::track::{
+    Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+};
+use serde::Serialize;
+
+use super::vision_common::{check_marker_size, load_camera, Method, Mode};
+
+/// Output formats of `handsynth track`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// One `handsynth.task/1` JSON file (poses in the camera frame; null where not observed).
+    Json,
+    /// A folder of the thesis's <finger>FK.txt files (frames with every finger observed).
+    Thesis,
+}
+
+/// Track the nail markers through an image sequence and write their poses as a task.
+#[derive(clap::Args, Debug)]
+#[command(
+    long_about = "Tracks the five nail markers through an image sequence (thesis §3.5) and writes \
+the pose of every finger's nail in every frame as a task for `handsynth synth`.\n\n\
+IMAGES is a folder, a glob pattern (quote it) or one file; frames are read in natural order \
+(frame2 before frame10). The fingers are labelled in the first frame with five markers from the \
+hand's layout (the thumb is the marker off the row of the other four; the row runs from the \
+index, nearest the thumb, to the fourth finger), or from a labelling file given with --labels: \
+JSON `{\"thumb\": [u, v], \"index\": [u, v], ...}` with approximate pixel positions in that \
+frame. Identities are kept by motion prediction and nearest-neighbour matching with DAISY-style \
+corner descriptors; a marker lost for some frames is searched for in a growing window. When \
+both planar pose minima fit the corners, the one nearer the previous frame's pose is kept.\n\n\
+Every observation gets a quality flag (good, ambiguous, high_error); only good ones become \
+poses in the task, the others are null (kept with --keep-flagged). --observations writes \
+every observation with its flag, errors and corners as JSON. --select N keeps at most N \
+well-conditioned, mutually distinct frames (thesis §3.7).\n\n\
+Poses are camera_from_nail in mm (pose_frame `camera`): the marker frame is taken as the nail \
+frame. The task's branches are index, middle, third, fourth, thumb.",
+    after_help = "EXAMPLES:\n    \
+handsynth track frames/ --camera calib.yml --marker-size 9 -o task.json\n    \
+handsynth track 'frames/*.png' --camera calib.xml --marker-size 9 --labels first.json -o task.json\n    \
+handsynth track frames/ --camera calib.yml --marker-size 9 --select 60 --format thesis -o thesis_dir\n    \
+handsynth track frames/ --camera calib.yml --marker-size 9 -o task.json --observations obs.json"
+)]
+pub struct Args {
+    /// Folder, glob pattern or single image.
+    pub images: PathBuf,
+    /// Calibration file (OpenCV YAML/XML or JSON).
+    #[arg(long, value_name = "CALIB")]
+    pub camera: PathBuf,
+    /// Side of the marker's black square, mm.
+    #[arg(long, value_name = "MM")]
+    pub marker_size: f64,
+    /// Output file (json) or folder (thesis).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Json)]
+    pub format: Format,
+    /// Finger labelling file (JSON, approximate pixel positions in the first frame).
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// Keep at most N frames chosen for conditioning and diversity (thesis §3.7).
+    #[arg(long, value_name = "N")]
+    pub select: Option<usize>,
+    /// Also write flagged (ambiguous, high-error) observations as poses.
+    #[arg(long)]
+    pub keep_flagged: bool,
+    /// Write every observation with its quality flag to this JSON file.
+    #[arg(long, value_name = "FILE")]
+    pub observations: Option<PathBuf>,
+    /// Marker formation mode.
+    #[arg(long, value_enum, default_value_t = Mode::Contour)]
+    pub mode: Mode,
+    /// P4P solver.
+    #[arg(long, value_enum, default_value_t = Method::Ippe)]
+    pub method: Method,
+    /// Largest RMS reprojection error of a good observation, px.
+    #[arg(long, default_value_t = 1.0, value_name = "PX")]
+    pub max_reprojection: f64,
+}
+
+/// Branch order of the task (the kinematic model's).
+const BRANCHES: [(Finger, &str); 5] = [
+    (Finger::Index, "index"),
+    (Finger::Middle, "middle"),
+    (Finger::Third, "third"),
+    (Finger::Fourth, "fourth"),
+    (Finger::Thumb, "thumb"),
+];
+
+#[derive(Serialize)]
+struct ObsJson {
+    frame: usize,
+    name: String,
+    finger: Finger,
+    quality: Quality,
+    corners_px: [[f64; 2]; 4],
+    camera_from_nail: handsynth_dualquat::DualQuat,
+    reprojection_px: f64,
+    ambiguity: f64,
+    chosen_by_prior: bool,
+    redetected: bool,
+}
+
+/// Runs the command.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    check_marker_size(a.marker_size)?;
+    let camera = load_camera(&a.camera)?;
+    let seq = ImageSequence::open(&a.images)
+        .with_context(|| format!("cannot open {}", a.images.display()))?;
+    let opts = TrackOptions {
+        detector: DetectorOptions {
+            mode: a.mode.into(),
+            ..DetectorOptions::default()
+        },
+        method: a.method.into(),
+        max_reprojection_px: a.max_reprojection,
+        use_descriptors: true,
+    };
+    let mut tracker = Tracker::new(camera, a.marker_size, opts)?;
+    if let Some(l) = &a.labels {
+        tracker = tracker.with_labels(FingerLabels::from_file(l)?);
+    }
+    let mut frames: Vec<FrameObservation> = Vec::with_capacity(seq.len());
+    for i in 0..seq.len() {
+        let img = seq.load(i)?;
+        let obs = tracker
+            .process(&img)
+            .with_context(|| format!("frame {i} ({})", seq.paths()[i].display()))?;
+        frames.push(obs);
+    }
+    if !tracker.is_initialised() {
+        bail!(
+            "no frame of {} shows all five markers (or those of --labels): fingers could not be labelled",
+            a.images.display()
+        );
+    }
+    let names: Vec<String> = seq
+        .paths()
+        .iter()
+        .map(|p| {
+            p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
+        })
+        .collect();
+    if let Some(path) = &a.observations {
+        let all: Vec<ObsJson> = frames
+            .iter()
+            .flat_map(|f| {
+                f.markers.iter().map(|m| ObsJson {
+                    frame: f.index,
+                    name: names[f.index].clone(),
+                    finger: m.finger,
+                    quality: m.quality,
+                    corners_px: m.corners_px.map(|p| [p.x, p.y]),
+                    camera_from_nail: m.camera_from_marker,
+                    reprojection_px: m.reprojection_px,
+                    ambiguity: m.ambiguity,
+                    chosen_by_prior: m.chosen_by_prior,
+                    redetected: m.redetected,
+                })
+            })
+            .collect();
+        super::write_output(Some(path), &(serde_json::to_string_pretty(&all)? + "\n"))?;
+    }
+    let mut keep: Vec<usize> = (0..frames.len()).collect();
+    if let Some(n) = a.select {
+        let so = SelectOptions {
+            max_frames: n,
+            max_reprojection_px: a.max_reprojection,
+            ..SelectOptions::default()
+        };
+        keep = select_frames(&frames, &so);
+    }
+    if a.format == Format::Thesis {
+        // The thesis format cannot mark a missing pose: frames with every finger usable only.
+        keep.retain(|&i| {
+            BRANCHES
+                .iter()
+                .all(|(f, _)| usable(&frames[i], *f, a.keep_flagged))
+        });
+    }
+    let total = frames.len();
+    let poses: Vec<Vec<Option<handsynth_dualquat::DualQuat>>> = BRANCHES
+        .iter()
+        .map(|(f, _)| {
+            keep.iter()
+                .map(|&i| {
+                    frames[i]
+                        .finger(*f)
+                        .filter(|_| usable(&frames[i], *f, a.keep_flagged))
+                        .map(|m| m.camera_from_marker)
+                })
+                .collect()
+        })
+        .collect();
+    let task = Task {
+        schema: TASK_SCHEMA.to_string(),
+        branches: BRANCHES.iter().map(|(_, n)| n.to_string()).collect(),
+        pose_frame: PoseFrame::Camera,
+        frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
+        poses,
+        truth: None,
+    };
+    let observed: usize = task.poses.iter().flatten().filter(|p| p.is_some()).count();
+    match a.format {
+        Format::Json => write_task_json(&a.output, &task)?,
+        Format::Thesis => {
+            if keep.is_empty() {
+                bail!("no frame has all five fingers observed with good quality; the thesis format needs them");
+            }
+            thesis::write_thesis_dir(&a.output, &task)?;
+        }
+    }
+    let flagged = frames
+        .iter()
+        .flat_map(|f| &f.markers)
+        .filter(|m| m.quality != Quality::Good)
+        .count();
+    eprintln!(
+        "{total} frames read, {} kept, {observed} of {} poses observed ({flagged} observations flagged) -> {}",
+        keep.len(),
+        5 * keep.len(),
+        a.output.display()
+    );
+    Ok(())
+}
+
+fn usable(f: &FrameObservation, finger: Finger, keep_flagged: bool) -> bool {
+    f.finger(finger)
+        .is_some_and(|m| keep_flagged || m.quality == Quality::Good)
+}
