@@ -50,11 +50,14 @@ if ! "$venv/bin/python" -c "import playwright, PIL" 2>/dev/null; then
 fi
 export PYTHON="$venv/bin/python"
 
-step "cargo test -p handsynth-viewer (unit, kittest UI, offscreen wgpu render)"
-( cd "$here" && cargo test -p handsynth-viewer )
+if [ "${VIEWER_SKIP_CARGO_TEST:-0}" != 1 ]; then
+    step "cargo test -p handsynth-viewer (unit, kittest UI, offscreen wgpu render)"
+    ( cd "$here" && cargo test -p handsynth-viewer )
+fi
 
 step "native window under Xvfb"
-"$here/scripts/test-native-viewer.sh" "$cache/viewer-native.png"
+( cd "$here" && cargo build --release -p handsynth-viewer --bin handsynth-viewer-native )
+SKIP_BUILD=1 "$here/scripts/test-native-viewer.sh" "$cache/viewer-native.png"
 
 step "browser (WebGL2 and WebGPU)"
 OUTDIR="$cache/web" SHOTS="$cache/web-shots" "$here/scripts/test-web.sh"
