@@ -43,6 +43,8 @@ enum Command {
     Track(cmd::track::Args),
     Render(cmd::render::Args),
     SimulatePose(cmd::simulate_pose::Args),
+    Solve(cmd::solve::Args),
+    Dims(cmd::dims::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -54,6 +56,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Track(a) => cmd::track::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::SimulatePose(a) => cmd::simulate_pose::run(a),
+        Command::Solve(a) => cmd::solve::run(a),
+        Command::Dims(a) => cmd::dims::run(a),
     }
 }
 

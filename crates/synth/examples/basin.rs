@@ -18,6 +18,9 @@ fn main() {
     if let Ok(s) = std::env::var("RESTARTS") {
         opts.restarts = s.parse().unwrap();
     }
+    if let Ok(s) = std::env::var("TOL") {
+        opts.lm.tolerance = s.parse().unwrap();
+    }
     if let Ok(s) = std::env::var("ITER") {
         opts.lm.max_iterations = s.parse().unwrap();
     }
@@ -31,6 +34,38 @@ fn main() {
         let (ed, ep) = support::max_errors(&sol, &task);
         let rec = ed < 1e-6 && ep < 1e-6;
         ok += rec as usize;
+        if std::env::var("VERBOSE").is_ok() && !rec {
+            let tr = task.truth.as_ref().unwrap();
+            let ta = handsynth_kinematics::axes_at(&tr.model, &tr.angles[0]);
+            let e = handsynth_synth::quality::axis_errors(
+                &sol.problem.model.qualified_joint_names(),
+                &sol.state.lines(),
+                &sol.state.axes.iter().map(|a| a.point).collect::<Vec<_>>(),
+                &ta,
+            );
+            for x in e {
+                println!("   {} {:.2e} {:.2e}", x.joint, x.direction, x.position);
+            }
+            let fr = sol.problem.frame_residuals(&sol.state);
+            println!(
+                "   frames {:?}",
+                fr.iter()
+                    .map(|x| format!("{:.1e}", x.0))
+                    .collect::<Vec<_>>()
+            );
+            for it in sol.runs.last().unwrap().history.iter().rev().take(12) {
+                println!(
+                    "   it {} cost {:.3e} lam {:.1e} step {:.1e} acc {}",
+                    it.iteration, it.cost, it.lambda, it.step_norm, it.accepted
+                );
+            }
+            println!(
+                "   ident rank {} cond {:.2e} und {:?}",
+                sol.identifiability.rank,
+                sol.identifiability.condition,
+                sol.identifiability.undetermined.len()
+            );
+        }
         println!(
             "subject {s}: {rec} dir {ed:.2e} pos {ep:.2e} rms {:.2e} init {:.3} mm runs {:?} {:.2} s",
             sol.rms.0,

@@ -10,9 +10,10 @@
 //!
 //! 1. angles at mid-range; `B` the identity (poses in the model frame) or the rigid
 //!    alignment (Kabsch) of the model's nail positions to the measured ones (camera frame);
-//! 2. per frame, inverse kinematics on the nail *positions* only (insensitive to the
-//!    unknown marker rotation), damped towards mid-range (15 equations, 26 unknowns for
-//!    the hand), then `B` again from all frames; twice;
+//! 2. per frame, inverse kinematics on the nail positions and normals only (insensitive
+//!    to the marker's unknown in-plane rotation: the roll residual is dropped), damped
+//!    towards mid-range (25 equations, 26 unknowns for the hand), then `B` again from all
+//!    frames; twice;
 //! 3. `M_k` as the average of `(B FK_k(q_j))⁻¹ T_jk` over frames (no 90° snapping needed:
 //!    the average is a full 6-DoF estimate);
 //! 4. per frame, inverse kinematics on the full poses, then `B` and `M_k` re-estimated;
@@ -128,6 +129,7 @@ fn ik_round(
     mounts: &[DualQuat],
     q: &mut [Vec<f64>],
     rot_scale: f64,
+    ignore_roll: bool,
     target: &[f64],
     damping: f64,
 ) -> Result<(), Error> {
@@ -144,6 +146,9 @@ fn ik_round(
         .collect();
     let mut p = Problem::for_ik(model, task, &tools, rot_scale)?;
     p.set_angle_prior(Some((target.to_vec(), damping)));
+    p.ignore_roll = ignore_roll;
+    let (lo, hi) = model.limits();
+    p.limits = Some((lo, hi, 1e4));
     let near = anchors(model, &vec![0.0; model.dof()]);
     let axes = lines
         .iter()
@@ -155,7 +160,7 @@ fn ik_round(
         angles: q.to_vec(),
     };
     let opts = LmOptions {
-        max_iterations: 60,
+        max_iterations: 100,
         tolerance: 1e-10,
         ..LmOptions::default()
     };
@@ -202,7 +207,9 @@ pub fn initialise(model: &TreeModel, task: &Task, rot_scale: f64) -> Result<Init
     let camera = task.pose_frame == handsynth_kinematics::PoseFrame::Camera;
     // Positions only.
     for _ in 0..2 {
-        ik_round(&model, task, &base, &mounts, &mut q, 1e-4, &mid, 1e-3)?;
+        ik_round(
+            &model, task, &base, &mounts, &mut q, rot_scale, true, &mid, 1e-3,
+        )?;
         if camera {
             let (a, b) = positions(&q);
             base = kabsch(&a, &b);
@@ -225,7 +232,9 @@ pub fn initialise(model: &TreeModel, task: &Task, rot_scale: f64) -> Result<Init
     };
     mounts = estimate_mounts(&base, &q);
     for _ in 0..3 {
-        ik_round(&model, task, &base, &mounts, &mut q, rot_scale, &mid, 1e-4)?;
+        ik_round(
+            &model, task, &base, &mounts, &mut q, rot_scale, false, &mid, 1e-4,
+        )?;
         let mut bs = Vec::new();
         for (j, qj) in q.iter().enumerate() {
             let nails = fk_all(&model, qj);

@@ -269,6 +269,16 @@ impl Problem {
                         gt[i] += wt * (st.angles[f][i] - t[i]);
                     }
                 }
+                if let Some((lo, hi, wt)) = &self.limits {
+                    for i in 0..r {
+                        let a = st.angles[f][i];
+                        let e = a - a.clamp(lo[i], hi[i]);
+                        if e != 0.0 {
+                            v[(i, i)] += wt;
+                            gt[i] += wt * e;
+                        }
+                    }
+                }
                 (FrameSys { v, w, gt }, u, gl)
             })
             .collect();
@@ -442,6 +452,11 @@ impl Problem {
         if let Some((t, w)) = &self.angle_prior {
             for a in &st.angles {
                 out.extend(a.iter().zip(t).map(|(x, y)| w.sqrt() * (x - y)));
+            }
+        }
+        if let Some((lo, hi, w)) = &self.limits {
+            for a in &st.angles {
+                out.extend((0..a.len()).map(|i| w.sqrt() * (a[i] - a[i].clamp(lo[i], hi[i]))));
             }
         }
         out

@@ -166,6 +166,13 @@ pub struct Problem {
     pub(crate) active: Vec<bool>,
     /// Optional pull of every angle toward a target: `(target per joint, weight)`.
     pub(crate) angle_prior: Option<(Vec<f64>, f64)>,
+    /// Drop the roll component (rotation about the nail normal, the third residual): the
+    /// residual then only asks the nail normals to agree, whatever the marker's in-plane
+    /// rotation. Used by the initialisation.
+    pub(crate) ignore_roll: bool,
+    /// Optional joint-range penalty: `(lower, upper, weight)`, applied to the angles as
+    /// stored (absolute in the initialisation's inverse kinematics).
+    pub(crate) limits: Option<(Vec<f64>, Vec<f64>, f64)>,
 }
 
 impl Problem {
@@ -219,6 +226,8 @@ impl Problem {
             tj_inv,
             active: vec![true; task.branches.len()],
             angle_prior: None,
+            ignore_roll: false,
+            limits: None,
         };
         p.set_free(vec![true; r]);
         Ok(p)
@@ -256,6 +265,8 @@ impl Problem {
                 .collect(),
             active: vec![true; model.n_branches()],
             angle_prior: None,
+            ignore_roll: false,
+            limits: None,
         };
         p.set_free(vec![false; r]);
         Ok(p)
@@ -362,10 +373,11 @@ impl Problem {
         let ell = self.rot_scale;
         let rc = e_full.real.conjugate();
         let tr = e_full.dual * rc * 2.0;
+        let roll = if self.ignore_roll { 0.0 } else { 1.0 };
         let r = [
             2.0 * ell * sigma * e_full.real.i,
             2.0 * ell * sigma * e_full.real.j,
-            2.0 * ell * sigma * e_full.real.k,
+            2.0 * ell * sigma * e_full.real.k * roll,
             tr.i,
             tr.j,
             tr.k,
@@ -382,7 +394,7 @@ impl Problem {
             [
                 2.0 * ell * sigma * de.real.i,
                 2.0 * ell * sigma * de.real.j,
-                2.0 * ell * sigma * de.real.k,
+                2.0 * ell * sigma * de.real.k * roll,
                 t.i,
                 t.j,
                 t.k,
@@ -485,6 +497,14 @@ impl Problem {
         if let Some((t, w)) = &self.angle_prior {
             for a in &st.angles {
                 c += w * a.iter().zip(t).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+            }
+        }
+        if let Some((lo, hi, w)) = &self.limits {
+            for a in &st.angles {
+                for i in 0..a.len() {
+                    let e = a[i] - a[i].clamp(lo[i], hi[i]);
+                    c += w * e * e;
+                }
             }
         }
         if let Some(p) = prior.filter(|p| p.weight > 0.0) {

@@ -6,11 +6,13 @@ use std::path::Path;
 use anyhow::Context;
 
 pub mod detect;
+pub mod dims;
 pub mod gen_data;
 pub mod inspect;
 pub mod model;
 pub mod render;
 pub mod simulate_pose;
+pub mod solve;
 pub mod track;
 pub mod vision_common;
 

@@ -1,0 +1,404 @@
+//! `handsynth solve`: dimensional synthesis of the hand from a task (thesis ch. 5, App. D.1).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use handsynth_kinematics::{axes_at, io, nominal_hand, Task, Truth};
+use handsynth_synth::quality::{axis_errors, ParamKind};
+use handsynth_synth::{
+    solve, Control, JacobianMode, LinearSolver, SolveOptions, Stage, Termination,
+};
+use serde::Serialize;
+
+/// Fit the joint axes of the hand model to measured nail poses.
+#[derive(clap::Args, Debug)]
+#[command(
+    long_about = "Reads DATA (a handsynth.task/1 JSON file or a thesis-format folder) and fits \
+the joint axes of the initial model (the nominal hand, or --init FILE) to the relative nail \
+displacements (design equations, thesis eq. 4.29) by a structured Levenberg-Marquardt: the \
+per-frame joint angles are eliminated by a Schur complement and the reduced system for the axes \
+is solved with faer. Default strategy: inverse-kinematics initialisation (base transform, marker \
+mountings, angles of every frame), then three LM runs with a prior toward the initial model of \
+weight 1, 1e-2 and 0, and up to 3 restarts from perturbed angles when the fit is not exact.\n\n\
+OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
+<finger>FK.txt), summary.json, convergence.csv and convergence.png. Parameters the data does not \
+determine are reported as such, never as measured. Ctrl-C stops and keeps the best so far.",
+    after_help = "EXAMPLES:\n    \
+handsynth gen-data --subject -o task.json && handsynth solve task.json -o fit\n    \
+handsynth solve -f index,middle thesis_folder -o fit --truth truth.json\n    \
+handsynth solve --jacobian fd --linear dense task.json -o fit_minpack\n\n\
+EXIT STATUS:\n    0 solved, 1 bad data, too few frames or failure, 2 bad command line."
+)]
+pub struct Args {
+    /// Task JSON or thesis-format folder.
+    #[arg(value_name = "DATA")]
+    pub data: PathBuf,
+    /// Output folder.
+    #[arg(short = 'o', long = "output")]
+    pub out: PathBuf,
+    /// Solver (only `lm` here; the genetic algorithm is `-S ga`).
+    #[arg(short = 'S', long = "solver", default_value = "lm")]
+    pub solver: String,
+    /// Initial model (model JSON or URDF); default the nominal hand.
+    #[arg(short = 'i', long = "init")]
+    pub init: Option<PathBuf>,
+    /// Fingers to solve, comma separated (default: all in DATA).
+    #[arg(short = 'f', long = "finger", value_delimiter = ',')]
+    pub finger: Vec<String>,
+    /// Number of common joints expected in the model (checked).
+    #[arg(short = 'c', long = "common")]
+    pub common: Option<usize>,
+    /// Stages before the joint solve, `;`-separated lists of fingers, e.g. `index,middle;third`.
+    #[arg(short = 's', long = "step")]
+    pub step: Option<String>,
+    /// LM tolerance (-t).
+    #[arg(short = 't', long = "tolerance")]
+    pub tolerance: Option<f64>,
+    /// LM iteration limit per run (-I).
+    #[arg(short = 'I', long = "iterate")]
+    pub iterate: Option<usize>,
+    /// Jacobian: analytic or fd.
+    #[arg(long, default_value = "analytic")]
+    pub jacobian: String,
+    /// Linear solver: schur or dense.
+    #[arg(long, default_value = "schur")]
+    pub linear: String,
+    /// Restarts when the fit is not exact.
+    #[arg(short = 'r', long = "restarts")]
+    pub restarts: Option<usize>,
+    /// Characteristic length weighing rotation against position errors, mm.
+    #[arg(long, default_value_t = 50.0)]
+    pub rot_scale: f64,
+    /// Ground truth model (JSON/URDF, in the data's frame, reference = frame 1) to report errors;
+    /// default: the task's embedded truth, if any.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct AxisReport {
+    joint: String,
+    direction_std_rad: Option<f64>,
+    position_std_mm: Option<f64>,
+    direction_error_rad: Option<f64>,
+    position_error_mm: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    data: String,
+    frames: usize,
+    branches: Vec<String>,
+    cost: f64,
+    rms_position_mm: f64,
+    rms_rotation_rad: f64,
+    termination: Termination,
+    iterations: usize,
+    attempts: usize,
+    seconds: f64,
+    stopped: bool,
+    initial_rms_position_mm: f64,
+    rank: usize,
+    parameters: usize,
+    condition: f64,
+    residual_variance: f64,
+    undetermined: Vec<handsynth_synth::quality::Undetermined>,
+    axes: Vec<AxisReport>,
+    frame_residuals_mm_rad: Vec<(f64, f64)>,
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Runs the command.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if a.solver != "lm" {
+        bail!(
+            "-S {}: this command runs `lm`; the genetic algorithm has its own options",
+            a.solver
+        );
+    }
+    let mut task = io::read_task(&a.data)
+        .with_context(|| format!("invalid task data in {}", a.data.display()))?;
+    if !a.finger.is_empty() {
+        let mut idx = Vec::new();
+        for f in &a.finger {
+            let k = task.branches.iter().position(|b| b == f).with_context(|| {
+                format!("-f {f}: DATA has the fingers {}", task.branches.join(", "))
+            })?;
+            idx.push(k);
+        }
+        task = Task {
+            branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
+            poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
+            truth: None,
+            ..task
+        };
+    }
+    let init = match &a.init {
+        Some(p) => io::read_model(p).with_context(|| format!("invalid model {}", p.display()))?,
+        None => nominal_hand(),
+    };
+    if let Some(c) = a.common {
+        if c != init.common.len() {
+            bail!(
+                "-c {c}: the initial model has {} common joints",
+                init.common.len()
+            );
+        }
+    }
+    let mut opts = SolveOptions::default();
+    opts.rot_scale = a.rot_scale;
+    if let Some(t) = a.tolerance {
+        opts.lm.tolerance = t;
+    }
+    if let Some(i) = a.iterate {
+        opts.lm.max_iterations = i;
+    }
+    if let Some(r) = a.restarts {
+        opts.restarts = r;
+    }
+    opts.lm.jacobian = match a.jacobian.as_str() {
+        "analytic" => JacobianMode::Analytic,
+        "fd" => JacobianMode::FiniteDifference,
+        o => bail!("--jacobian {o}: expected analytic or fd"),
+    };
+    opts.lm.linear = match a.linear.as_str() {
+        "schur" => LinearSolver::Schur,
+        "dense" => LinearSolver::Dense,
+        o => bail!("--linear {o}: expected schur or dense"),
+    };
+    if let Some(s) = &a.step {
+        opts.stages = s
+            .split(';')
+            .filter(|x| !x.trim().is_empty())
+            .map(|x| Stage {
+                branches: x.split(',').map(|b| b.trim().to_string()).collect(),
+            })
+            .collect();
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let start = Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut log = String::from("attempt,run,iteration,cost,lambda,step_norm,accepted,seconds\n");
+    let mut curve: Vec<(f64, f64)> = Vec::new();
+    let sol = solve(&task, &init, &opts, &mut |p| {
+        let it = p.iteration;
+        let _ = writeln!(
+            log,
+            "{},{},{},{:e},{:e},{:e},{},{:.6}",
+            p.attempt,
+            p.run,
+            it.iteration,
+            it.cost,
+            it.lambda,
+            it.step_norm,
+            it.accepted,
+            start.elapsed().as_secs_f64()
+        );
+        curve.push((start.elapsed().as_secs_f64(), it.cost.max(1e-300)));
+        if bar.is_none() && start.elapsed().as_secs_f64() > 1.0 {
+            let b = indicatif::ProgressBar::new_spinner();
+            b.enable_steady_tick(std::time::Duration::from_millis(200));
+            bar = Some(b);
+        }
+        if let Some(b) = &bar {
+            b.set_message(format!(
+                "attempt {} run {} iteration {} cost {:.3e}",
+                p.attempt, p.run, it.iteration, it.cost
+            ));
+        }
+        if stop.load(Ordering::SeqCst) {
+            Control::Stop
+        } else {
+            Control::Continue
+        }
+    })
+    .with_context(|| format!("cannot solve {}", a.data.display()))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
+    // Truth for errors.
+    let truth_axes = match &a.truth {
+        Some(p) => {
+            let m = io::read_model(p).with_context(|| format!("invalid truth {}", p.display()))?;
+            let m = m
+                .select_branches(&task.branches.iter().map(String::as_str).collect::<Vec<_>>())
+                .with_context(|| format!("truth {} lacks fingers of DATA", p.display()))?;
+            Some(m.axes())
+        }
+        None => task.truth.as_ref().and_then(|t| {
+            let m = t
+                .model
+                .select_branches(&task.branches.iter().map(String::as_str).collect::<Vec<_>>())
+                .ok()?;
+            let q: Vec<f64> = {
+                let names = t.model.qualified_joint_names();
+                let sub = m.qualified_joint_names();
+                sub.iter()
+                    .map(|n| {
+                        names
+                            .iter()
+                            .position(|x| x == n)
+                            .map_or(0.0, |i| t.angles[0][i])
+                    })
+                    .collect()
+            };
+            Some(axes_at(&m, &q))
+        }),
+    };
+    let names = sol.problem.model.qualified_joint_names();
+    let lines = sol.state.lines();
+    let points: Vec<_> = sol.state.axes.iter().map(|x| x.point).collect();
+    let errs = truth_axes
+        .as_ref()
+        .map(|t| axis_errors(&names, &lines, &points, t));
+    let id = &sol.identifiability;
+    let axes = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| AxisReport {
+            joint: n.clone(),
+            direction_std_rad: id.std_devs.get(i).and_then(|s| s.direction),
+            position_std_mm: id.std_devs.get(i).and_then(|s| s.position),
+            direction_error_rad: errs.as_ref().map(|e| e[i].direction),
+            position_error_mm: errs.as_ref().map(|e| e[i].position),
+        })
+        .collect();
+    let last = sol.runs.last();
+    let summary = Summary {
+        data: a.data.display().to_string(),
+        frames: task.n_frames(),
+        branches: task.branches.clone(),
+        cost: sol.cost,
+        rms_position_mm: sol.rms.0,
+        rms_rotation_rad: sol.rms.1,
+        termination: last.map_or(Termination::MaxIterations, |r| r.termination),
+        iterations: sol.runs.iter().map(|r| r.iterations).sum(),
+        attempts: sol.attempts,
+        seconds: sol.seconds,
+        stopped: sol.stopped,
+        initial_rms_position_mm: sol.initial.rms_position,
+        rank: id.rank,
+        parameters: id.parameters,
+        condition: id.condition,
+        residual_variance: id.residual_variance,
+        undetermined: id.undetermined.clone(),
+        axes,
+        frame_residuals_mm_rad: sol.problem.frame_residuals(&sol.state),
+    };
+    write_atomic(
+        &a.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    write_atomic(
+        &a.out.join("model.json"),
+        io::model_to_json(&sol.model).as_bytes(),
+    )?;
+    match io::urdf::model_to_urdf(&sol.model) {
+        Ok(u) => write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
+        Err(e) => eprintln!("warning: no model.urdf: {e}"),
+    }
+    let fitted = Task {
+        truth: Some(Truth {
+            model: sol.model.clone(),
+            angles: sol.angles.clone(),
+        }),
+        ..task.clone()
+    };
+    io::thesis::write_thesis_dir(&a.out, &fitted)
+        .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    write_atomic(&a.out.join("convergence.csv"), log.as_bytes())?;
+    if let Err(e) = plot(&a.out.join("convergence.png"), &curve) {
+        eprintln!("warning: no convergence.png: {e}");
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} frames, fingers {}; cost {:.3e}, RMS nail error {:.3e} mm / {:.3e} rad; {:?} after {} iterations ({} attempt(s)) in {:.2} s{}",
+        a.data.display(), task.n_frames(), task.branches.join(","), sol.cost, sol.rms.0, sol.rms.1,
+        summary.termination, summary.iterations, sol.attempts, sol.seconds,
+        if sol.stopped { " (stopped by Ctrl-C: best so far written)" } else { "" }
+    );
+    if id.undetermined.is_empty() {
+        let _ = writeln!(
+            s,
+            "all {} axis parameters are determined by the data (condition {:.2e})",
+            id.parameters, id.condition
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "the data does NOT determine {} of {} axis parameters (rank {}); their values below are the solver's choice (kept near the initial model), not measurements:",
+            id.undetermined.len(), id.parameters, id.rank
+        );
+        for u in &id.undetermined {
+            let what = match u.kind {
+                ParamKind::Direction => "direction",
+                ParamKind::Position => "position",
+            };
+            let _ = writeln!(s, "  {} {what}", u.joint);
+        }
+    }
+    if let Some(e) = &errs {
+        let md = e.iter().map(|x| x.direction).fold(0.0, f64::max);
+        let mp = e.iter().map(|x| x.position).fold(0.0, f64::max);
+        let _ = writeln!(
+            s,
+            "against the truth: max direction error {md:.3e} rad, max position error {mp:.3e} mm"
+        );
+    }
+    let _ = writeln!(s, "wrote {}", a.out.display());
+    super::write_output(None, &s)
+}
+
+fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let tmax = curve.last().map_or(1.0, |c| c.0).max(1e-3);
+    let lo = curve
+        .iter()
+        .map(|c| c.1.log10())
+        .fold(f64::INFINITY, f64::min)
+        .max(-30.0);
+    let hi = curve
+        .iter()
+        .map(|c| c.1.log10())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption("LM convergence", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..tmax, lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("time, s")
+        .y_desc("log10 cost (mm²)")
+        .draw()?;
+    chart.draw_series(LineSeries::new(
+        curve.iter().map(|c| (c.0, c.1.log10().max(lo))),
+        &BLUE,
+    ))?;
+    root.present()?;
+    Ok(())
+}
