@@ -43,6 +43,7 @@ enum Command {
     Track(cmd::track::Args),
     Render(cmd::render::Args),
     SimulatePose(cmd::simulate_pose::Args),
+    View(cmd::view::Args),
     Solve(cmd::solve::Args),
     Dims(cmd::dims::Args),
 }
@@ -56,6 +57,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Track(a) => cmd::track::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::SimulatePose(a) => cmd::simulate_pose::run(a),
+        Command::View(a) => cmd::view::run(a),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Dims(a) => cmd::dims::run(a),
     }

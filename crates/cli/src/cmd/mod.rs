@@ -14,6 +14,7 @@ pub mod render;
 pub mod simulate_pose;
 pub mod solve;
 pub mod track;
+pub mod view;
 pub mod vision_common;
 
 /// Writes `text` to `path`, or to standard output when `path` is `None`. A closed pipe on
