@@ -42,11 +42,15 @@ n = sum(int(s.get("tests", 0)) for s in suites)
 bad = sum(int(s.get("failures", 0)) + int(s.get("errors", 0)) for s in suites)
 skipped = sum(int(s.get("skipped", 0)) for s in suites)
 print(f"python: {n} tests, {bad} failed, {skipped} skipped")
-if n < 30 or bad:
+if n < 50 or bad:
     sys.exit("python: too few tests ran or some failed")
 PY
 t2=$(date +%s)
 echo "python: pytest: $((t2 - t1)) s"
 
-"$venv/bin/python" crates/py/examples/pipeline.py
+# The example prints the recovered error and exits 1 when it is outside the solver's tolerance.
+if ! "$venv/bin/python" crates/py/examples/pipeline.py --quiet; then
+    echo "python: examples/pipeline.py: recovered error outside the solver's tolerance" >&2
+    exit 1
+fi
 echo "python: example ok ($(( $(date +%s) - t2 )) s)"
