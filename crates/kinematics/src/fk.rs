@@ -132,3 +132,57 @@ pub fn joint_frames(model: &TreeModel, k: usize, q: &[f64]) -> Vec<DualQuat> {
     frames.push(fk_branch(model, k, q));
     frames
 }
+
+/// The relative displacement `P̂₁ⱼ = T̂ⱼ T̂₁⁻¹` of branch `k`'s nail from configuration `q1`
+/// to `qj` (the task of the design equations, thesis eq. 4.29). It equals the product of
+/// exponentials of the axes at `q1` with the angle differences `qj − q1`, which is what the
+/// synthesis fits.
+#[track_caller]
+pub fn relative_displacement(model: &TreeModel, k: usize, q1: &[f64], qj: &[f64]) -> DualQuat {
+    fk_branch(model, k, qj) * fk_branch(model, k, q1).inverse_unit()
+}
+
+/// The relative displacements `P̂₁ⱼ = T̂ⱼ T̂₁⁻¹`, `j = 2, …, m`, of a sequence of measured
+/// poses `T̂₁, …, T̂ₘ` (eq. 4.29).
+pub fn relative_poses(poses: &[DualQuat]) -> Vec<DualQuat> {
+    let Some(first) = poses.first() else {
+        return Vec::new();
+    };
+    let inv = first.inverse_unit();
+    poses[1..].iter().map(|t| *t * inv).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{gen, nominal_hand};
+    use handsynth_dualquat::pose_distance;
+    use rand::Rng;
+
+    #[test]
+    fn relative_displacement_is_the_poe_of_the_axes_at_the_first_pose() {
+        let s = gen::random_subject(
+            &nominal_hand(),
+            &gen::SubjectOptions::default(),
+            &mut gen::rng_for(3, 1),
+        )
+        .expect("subject");
+        let mut rng = gen::rng_for(3, 0);
+        for _ in 0..200 {
+            let q1: Vec<f64> = (0..s.dof()).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let qj: Vec<f64> = (0..s.dof()).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let r = reconfigured(&s, &q1);
+            let dq: Vec<f64> = qj.iter().zip(&q1).map(|(a, b)| a - b).collect();
+            for k in 0..s.n_branches() {
+                let p = relative_displacement(&s, k, &q1, &qj);
+                let (ang, d) = pose_distance(&p, &chain_product(&r, k, &dq));
+                assert!(ang < 1e-12 && d < 1e-10, "{ang} {d}");
+                // And from the poses themselves.
+                let rel = relative_poses(&[fk_branch(&s, k, &q1), fk_branch(&s, k, &qj)]);
+                let (ang, d) = pose_distance(&rel[0], &p);
+                assert!(ang < 1e-12 && d < 1e-10, "{ang} {d}");
+            }
+        }
+        assert!(relative_poses(&[]).is_empty());
+    }
+}

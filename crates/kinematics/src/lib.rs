@@ -29,7 +29,10 @@ pub mod task;
 
 pub use dh::{branch_dh, DhChain, DhParams};
 pub use error::Error;
-pub use fk::{axes_at, chain_product, fk_all, fk_branch, joint_frames, reconfigured};
+pub use fk::{
+    axes_at, chain_product, fk_all, fk_branch, joint_frames, reconfigured, relative_displacement,
+    relative_poses,
+};
 pub use gen::{
     generate_angles, generate_task, random_subject, rng_for, GenOptions, SubjectOptions,
 };
