@@ -102,8 +102,9 @@ struct Prepared {
 impl Prepared {
     /// Depth along the ray and intensity of the marker at normalised ray `(x, y, 1)`.
     fn hit(&self, d: &Vector3<f64>, white: f32, black: f32) -> Option<(f64, f32)> {
+        // Only the printed face is drawn: seen from behind (n·d ≥ 0) the marker is invisible.
         let nd = self.n.dot(d);
-        if nd.abs() < 1e-12 {
+        if nd > -1e-12 {
             return None;
         }
         let lambda = self.nt / nd;

@@ -9,32 +9,87 @@ use super::{DetectorOptions, Quad};
 use crate::{Camera, GrayImage};
 
 /// Adaptive threshold: `true` where a pixel is darker than the mean of its
-/// `(2 half + 1)²` window by more than `offset`.
+/// `(2 half + 1)²` window (clipped at the image border) by more than `offset`. Separable
+/// sliding sums, O(1) per pixel.
 pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> Vec<bool> {
     let (w, h) = (img.width(), img.height());
-    let iw = w + 1;
-    let mut integral = vec![0.0f64; iw * (h + 1)];
+    let data = img.data();
+    // Horizontal window sums, row by row.
+    let mut hsum = vec![0.0f32; w * h];
     for y in 0..h {
-        let mut row = 0.0f64;
+        let row = &data[y * w..(y + 1) * w];
+        let out = &mut hsum[y * w..(y + 1) * w];
+        let mut acc = 0.0f32;
+        for v in row.iter().take(half.min(w)) {
+            acc += v;
+        }
         for x in 0..w {
-            row += f64::from(img.get(x, y));
-            integral[(y + 1) * iw + x + 1] = integral[y * iw + x + 1] + row;
+            if x + half < w {
+                acc += row[x + half];
+            }
+            if x > half {
+                acc -= row[x - half - 1];
+            }
+            out[x] = acc;
         }
     }
+    let xcount: Vec<f32> = (0..w)
+        .map(|x| ((x + half + 1).min(w) - x.saturating_sub(half)) as f32)
+        .collect();
     let mut mask = vec![false; w * h];
+    let mut col = vec![0.0f32; w];
+    for row in hsum.chunks_exact(w).take(half.min(h)) {
+        for (c, v) in col.iter_mut().zip(row) {
+            *c += v;
+        }
+    }
     for y in 0..h {
-        let y0 = y.saturating_sub(half);
-        let y1 = (y + half + 1).min(h);
+        if y + half < h {
+            for (c, v) in col
+                .iter_mut()
+                .zip(&hsum[(y + half) * w..(y + half + 1) * w])
+            {
+                *c += v;
+            }
+        }
+        if y > half {
+            for (c, v) in col
+                .iter_mut()
+                .zip(&hsum[(y - half - 1) * w..(y - half) * w])
+            {
+                *c -= v;
+            }
+        }
+        let ycount = ((y + half + 1).min(h) - y.saturating_sub(half)) as f32;
+        let row = &data[y * w..(y + 1) * w];
+        let out = &mut mask[y * w..(y + 1) * w];
         for x in 0..w {
-            let x0 = x.saturating_sub(half);
-            let x1 = (x + half + 1).min(w);
-            let s = integral[y1 * iw + x1] - integral[y0 * iw + x1] - integral[y1 * iw + x0]
-                + integral[y0 * iw + x0];
-            let mean = s / ((y1 - y0) * (x1 - x0)) as f64;
-            mask[y * w + x] = f64::from(img.get(x, y)) < mean - f64::from(offset);
+            out[x] = row[x] * xcount[x] * ycount < col[x] - offset * xcount[x] * ycount;
         }
     }
     mask
+}
+
+/// The image averaged over `f x f` blocks (the last partial blocks dropped).
+fn decimate(img: &GrayImage, f: usize) -> GrayImage {
+    let (w, h) = (img.width() / f, img.height() / f);
+    let mut out = GrayImage::filled(w, h, 0.0);
+    let inv = 1.0 / (f * f) as f32;
+    let src = img.data();
+    let sw = img.width();
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for dy in 0..f {
+                let base = (y * f + dy) * sw + x * f;
+                for v in &src[base..base + f] {
+                    acc += v;
+                }
+            }
+            out.set(x, y, acc * inv);
+        }
+    }
+    out
 }
 
 struct Component {
@@ -195,7 +250,15 @@ fn fit_quad(c: &[Point2<f64>], straightness: f64) -> Option<[usize; 4]> {
         let (a, b) = (idx[k], idx[(k + 1) % 4]);
         let len = (c[b] - c[a]).norm();
         let tol = (straightness * len).max(1.5);
-        if arc(a, b).any(|i| dist_to_line(&c[i], &c[a], &c[b]) > tol) {
+        // Pixel steps at the corners themselves say nothing about straightness: test the
+        // middle 70 % of each side.
+        let n_arc = (b + n - a) % n;
+        let skip = (n_arc as f64 * 0.15).ceil() as usize;
+        if arc(a, b)
+            .enumerate()
+            .filter(|(j, _)| *j + 1 >= skip && *j + 1 + skip <= n_arc)
+            .any(|(_, i)| dist_to_line(&c[i], &c[a], &c[b]) > tol)
+        {
             return None;
         }
     }
@@ -306,7 +369,7 @@ pub(crate) fn refine_by_edges(
         let s = (dp.x * d2.y - dp.y * d2.x) / den;
         let x = p1 + d1 * s;
         out[k] = from_ideal(Point2::from(x));
-        if !out[k].x.is_finite() || (out[k] - quad[k]).norm() > 4.0 {
+        if !out[k].x.is_finite() || (out[k] - quad[k]).norm() > 6.0 {
             return None;
         }
     }
@@ -335,11 +398,46 @@ pub(crate) fn rim_contrast(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
 
 /// The contour detector.
 pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptions) -> Vec<Quad> {
-    let (w, h) = (img.width(), img.height());
-    let half = o
+    detect_explained(img, camera, o, &mut None)
+}
+
+/// Why each dark region larger than the minimum marker size was not accepted: its bounding
+/// box centre (px) and the test it failed. A diagnostic for "why was my marker not found".
+pub fn rejected_regions(
+    img: &GrayImage,
+    camera: Option<&Camera>,
+    o: &DetectorOptions,
+) -> Vec<(Point2<f64>, &'static str)> {
+    let mut r = Some(Vec::new());
+    detect_explained(img, camera, o, &mut r);
+    r.unwrap_or_default()
+}
+
+fn detect_explained(
+    img: &GrayImage,
+    camera: Option<&Camera>,
+    o: &DetectorOptions,
+    why: &mut Option<Vec<(Point2<f64>, &'static str)>>,
+) -> Vec<Quad> {
+    let (fw, fh) = (img.width(), img.height());
+    let half_full = o
         .adaptive_half_window_px
-        .unwrap_or_else(|| (w.min(h) / 40).clamp(5, 40));
-    let mask = adaptive_dark_mask(img, half, o.threshold_offset);
+        .unwrap_or_else(|| (fw.min(fh) / 40).clamp(5, 40));
+    // Threshold and trace on a decimated image; the sides are refined on the full one.
+    let f = o.decimation.clamp(1, 4);
+    let f = if fw.min(fh) / f < 64 { 1 } else { f };
+    let small;
+    let work = if f > 1 {
+        small = decimate(img, f);
+        &small
+    } else {
+        img
+    };
+    let (w, h) = (work.width(), work.height());
+    let half = (half_full / f).max(2);
+    let scale = f as f64;
+    let to_full = |p: Vector2<f64>| p * scale + Vector2::repeat(0.5 * (scale - 1.0));
+    let mask = adaptive_dark_mask(work, half, o.threshold_offset);
     let mut labels = Vec::new();
     let comps = components(&mask, w, h, &mut labels);
     let max_side = o.max_side_fraction * w.min(h) as f64;
@@ -347,11 +445,21 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
     for (ci, comp) in comps.iter().enumerate() {
         let bw = (comp.max.0 - comp.min.0 + 1) as f64;
         let bh = (comp.max.1 - comp.min.1 + 1) as f64;
-        if bw.max(bh) < o.min_side_px || bw.max(bh) > max_side || comp.count < 16 {
+        if bw.max(bh) * scale < o.min_side_px || bw.max(bh) * scale > max_side || comp.count < 8 {
             continue;
         }
+        let centre = Point2::from(to_full(Vector2::new(
+            0.5 * (comp.min.0 + comp.max.0) as f64,
+            0.5 * (comp.min.1 + comp.max.1) as f64,
+        )));
+        let mut reject = |r: &'static str| {
+            if let Some(v) = why.as_mut() {
+                v.push((centre, r));
+            }
+        };
         // Regions touching the image border cannot be whole markers.
         if comp.min.0 == 0 || comp.min.1 == 0 || comp.max.0 + 1 == w || comp.max.1 + 1 == h {
+            reject("touches the image border");
             continue;
         }
         let contour = trace_border(
@@ -363,6 +471,7 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
             4 * comp.count + 16,
         );
         let Some(idx) = fit_quad(&contour, o.max_side_deviation) else {
+            reject("border is not a quadrilateral");
             continue;
         };
         // The traced pixels are the dark pixels on the border: move each corner half a pixel
@@ -374,9 +483,10 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
         let rough = idx.map(|i| {
             let p = contour[i].coords;
             let d = (p - cen).try_normalize(1e-9).unwrap_or_else(Vector2::zeros);
-            Point2::from(p + d * 0.7)
+            Point2::from(to_full(p + d * 0.7))
         });
         if !is_convex(&rough) || shoelace(&rough) <= 0.0 {
+            reject("quadrilateral not convex or not clockwise");
             continue;
         }
         let sides: Vec<f64> = (0..4)
@@ -386,16 +496,20 @@ pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptio
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));
         if smin < o.min_side_px * 0.5 || smin < o.min_side_ratio * smax {
+            reject("a side too short");
             continue;
         }
         let Some(corners) = refine_by_edges(img, &rough, camera) else {
+            reject("sub-pixel edge refinement failed");
             continue;
         };
         if !is_convex(&corners) {
+            reject("refined quadrilateral not convex");
             continue;
         }
         let contrast = rim_contrast(img, &corners);
         if contrast < o.min_contrast {
+            reject("too little contrast between inside and border");
             continue;
         }
         out.push(Quad {

@@ -52,6 +52,9 @@ pub struct DetectorOptions {
     pub max_side_deviation: f64,
     /// Smallest median light-outside minus dark-inside difference (intensity).
     pub min_contrast: f32,
+    /// The contour mode thresholds and traces an image averaged over `n x n` blocks (1..=4;
+    /// the sides are then refined on the full image). 1 = full resolution.
+    pub decimation: usize,
 }
 
 impl Default for DetectorOptions {
@@ -65,6 +68,7 @@ impl Default for DetectorOptions {
             min_side_ratio: 0.1,
             max_side_deviation: 0.06,
             min_contrast: 0.12,
+            decimation: 2,
         }
     }
 }
