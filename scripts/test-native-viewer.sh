@@ -6,17 +6,18 @@
 #
 # Usage: scripts/test-native-viewer.sh [SCREENSHOT.png]
 # Env: CARGO_TARGET_DIR (default target/), PYTHON (with pillow; default .venv-web/bin/python),
-#      SKIP_BUILD=1.
+#      SKIP_BUILD=1, BIN (the viewer binary; default the release build, e.g.
+#      BIN=$CARGO_TARGET_DIR/debug/handsynth-viewer-native after `cargo test -p handsynth-viewer`).
 # Needs: xvfb, imagemagick, mesa-vulkan-drivers (apt).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target_dir="${CARGO_TARGET_DIR:-$here/target}"
 shot="${1:-$here/out/viewer-native.png}"
 PYTHON="${PYTHON:-$here/.venv-web/bin/python}"
-if [ "${SKIP_BUILD:-0}" != 1 ]; then
+if [ "${SKIP_BUILD:-0}" != 1 ] && [ -z "${BIN:-}" ]; then
     ( cd "$here" && cargo build --release -p handsynth-viewer --bin handsynth-viewer-native )
 fi
-bin="$target_dir/release/handsynth-viewer-native"
+bin="${BIN:-$target_dir/release/handsynth-viewer-native}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 mkdir -p "$(dirname "$shot")"
 

@@ -555,7 +555,7 @@ impl ViewerApp {
                 let (r, p) = ui.allocate_painter(Vec2::splat(14.0), Sense::hover());
                 p.rect_filled(r.rect, 2.0, l.colour);
                 ui.checkbox(&mut l.visible, l.name.as_str());
-                if ui.small_button("✖").on_hover_text("remove").clicked() {
+                if ui.small_button("remove").clicked() {
                     remove = Some(i);
                 }
             });

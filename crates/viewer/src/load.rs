@@ -48,7 +48,8 @@ pub fn parse_document(source_name: &str, text: &str) -> Result<Document, Error> 
         Some(MODEL_SCHEMA) => Ok(Document::Model(io::model_from_json(text, path)?)),
         Some(TASK_SCHEMA) => Ok(Document::Task(io::task_from_json(text, path)?)),
         None if obj.contains_key("common") && obj.contains_key("branches") => {
-            let model: TreeModel = serde_json::from_value(value).map_err(|source| Error::Json {
+            // Parsed again from the text so that errors carry line and column.
+            let model: TreeModel = serde_json::from_str(text).map_err(|source| Error::Json {
                 source_name: source_name.to_string(),
                 source,
             })?;

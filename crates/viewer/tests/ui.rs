@@ -29,12 +29,13 @@ fn anchor(app: &ViewerApp, layer: usize, label: &str) -> Pos2 {
         .unwrap_or_else(|| panic!("no anchor {label}"))
 }
 
-fn five_frame_task() -> Task {
+/// 40 frames from the lower to the upper joint limits, with the ground truth attached.
+fn sweep_task() -> Task {
     let hand = nominal_hand();
-    let qs: Vec<Vec<f64>> = (0..5)
+    let qs: Vec<Vec<f64>> = (0..40)
         .map(|f| {
             hand.joints()
-                .map(|j| j.lower + (j.upper - j.lower) * f64::from(f) / 4.0)
+                .map(|j| j.lower + (j.upper - j.lower) * f64::from(f) / 39.0)
                 .collect()
         })
         .collect();
@@ -76,9 +77,11 @@ fn reset_view_button_restores_the_camera_after_dragging() {
     // Orbit by dragging in the view.
     h.drag_at(view.center());
     h.run_steps(1);
-    h.hover_at(view.center() + Vec2::new(80.0, 30.0));
-    h.run_steps(1);
-    h.drop_at(view.center() + Vec2::new(80.0, 30.0));
+    for k in 1..=4 {
+        h.hover_at(view.center() + Vec2::new(20.0, 8.0) * k as f32);
+        h.run_steps(1);
+    }
+    h.drop_at(view.center() + Vec2::new(80.0, 32.0));
     h.run_steps(2);
     assert_ne!(*h.state().camera(), home, "dragging orbits the camera");
     h.get_by_label("Reset view").click();
@@ -150,7 +153,7 @@ fn play_pause_and_truth_layer_follow_the_task() {
         .with_size(SIZE)
         .with_step_dt(0.1)
         .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), ViewerApp::new("test"));
-    let text = serde_json::to_string(&five_frame_task()).unwrap();
+    let text = serde_json::to_string(&sweep_task()).unwrap();
     h.state_mut().load_text("task.json", &text).unwrap();
     h.run_steps(2);
     assert_eq!(h.state().layers().len(), 2, "truth layer added");
@@ -169,7 +172,10 @@ fn play_pause_and_truth_layer_follow_the_task() {
     assert!(!h.state().player().playing);
     // The truth layer moved with the frames; the nominal layer did not.
     let nail1 = anchor(h.state(), 1, "index nail");
-    assert!((nail1 - nail0).length() > 5.0);
+    assert!(
+        (nail1 - nail0).length() > 5.0,
+        "frame {stopped}: index nail {nail0:?} -> {nail1:?}"
+    );
     let task = h.state().task().unwrap().1.clone();
     let truth = task.truth.as_ref().unwrap();
     assert_eq!(h.state().layers()[1].q, truth.angles[stopped]);
