@@ -12,6 +12,15 @@ fn main() {
     let tilt: f64 = a[3].parse::<f64>().unwrap().to_radians();
     let off: f64 = a[4].parse().unwrap();
     let mut opts = SolveOptions::default();
+    if let Ok(s) = std::env::var("STEPS") {
+        opts.stages = s.split(';').map(|x| handsynth_synth::Stage { branches: x.split(',').map(String::from).collect() }).collect();
+    }
+    if let Ok(s) = std::env::var("PRIOR") {
+        opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();
+    }
+    if let Ok(s) = std::env::var("RESTARTS") {
+        opts.restarts = s.parse().unwrap();
+    }
     if let Ok(s) = std::env::var("PRIOR") {
         opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();
     }

@@ -11,7 +11,16 @@ fn main() {
     let m: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(27);
     let n: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
     let camera = args.iter().any(|a| a == "camera");
-    let opts = SolveOptions::default();
+    let mut opts = SolveOptions::default();
+    if let Ok(s) = std::env::var("STEPS") {
+        opts.stages = s.split(';').map(|x| handsynth_synth::Stage { branches: x.split(',').map(String::from).collect() }).collect();
+    }
+    if let Ok(s) = std::env::var("PRIOR") {
+        opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();
+    }
+    if let Ok(s) = std::env::var("RESTARTS") {
+        opts.restarts = s.parse().unwrap();
+    }
     let mut ok = 0;
     let mut times = Vec::new();
     for s in 0..n {

@@ -3,7 +3,8 @@
 //! 1. [`initialise`](crate::initialise) from the initial model (base transform, marker
 //!    mountings, inverse-kinematics angles of every frame).
 //! 2. Optional stages (thesis §5.2.1, `--step`): each stage solves the listed branches with
-//!    the axes fixed by earlier stages held; then the whole tree together.
+//!    the axes fixed by earlier stages held; then the whole tree together, from the staged
+//!    solution and without prior.
 //! 3. In every stage, Levenberg-Marquardt with a prior pulling the axes toward the initial
 //!    model, relaxed step by step (`prior_schedule`, default `1, 1e-2, 0`: a weight of 1 is
 //!    one frame's worth of data per axis). The prior keeps the first iterations, when the
@@ -216,7 +217,14 @@ fn attempt(
         }
         problem.set_active(act.clone());
         problem.set_free(free.clone());
-        for &w in &opts.prior_schedule {
+        // After stages, the joint solve starts from their solution: no pull back to the
+        // initial model.
+        let schedule = if last && n_stages > 1 {
+            vec![0.0]
+        } else {
+            opts.prior_schedule.clone()
+        };
+        for &w in &schedule {
             let prior = Prior {
                 axes: prior_axes.to_vec(),
                 weight: w,

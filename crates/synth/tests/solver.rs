@@ -1,0 +1,108 @@
+//! Solver behaviour: Schur = dense, manifold constraints, under-determined data, identifiability.
+mod support;
+
+use handsynth_kinematics::nominal_hand;
+use handsynth_synth::quality::ParamKind;
+use handsynth_synth::{
+    initialise, levenberg_marquardt, solve, Control, Error, LinearSolver, LmOptions, Problem,
+    SolveOptions,
+};
+
+#[test]
+fn schur_step_equals_dense_step() {
+    let subj = support::subject(11, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 30, 11);
+    let task = support::task(&subj, &q);
+    let p = Problem::new(&nominal_hand(), &task, 50.0).unwrap();
+    let init = initialise(&nominal_hand(), &task, 50.0).unwrap();
+    let mut one = LmOptions {
+        max_iterations: 1,
+        ..LmOptions::default()
+    };
+    let (a, _) =
+        levenberg_marquardt(&p, init.state.clone(), None, &one, &mut |_| Control::Continue).unwrap();
+    one.linear = LinearSolver::Dense;
+    let (b, _) = levenberg_marquardt(&p, init.state, None, &one, &mut |_| Control::Continue).unwrap();
+    for (x, y) in a.axes.iter().zip(&b.axes) {
+        assert!((x.dir - y.dir).norm() < 1e-9 && (x.point - y.point).norm() < 1e-7);
+    }
+    for (x, y) in a.angles.iter().flatten().zip(b.angles.iter().flatten()) {
+        assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn lines_stay_on_their_manifold() {
+    let subj = support::subject(12, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 30, 12);
+    let task = support::in_camera(&support::task(&subj, &q), 12);
+    let p = Problem::new(&nominal_hand(), &task, 50.0).unwrap();
+    let init = initialise(&nominal_hand(), &task, 50.0).unwrap();
+    let opts = LmOptions {
+        max_iterations: 15,
+        ..LmOptions::default()
+    };
+    let (st, _) = levenberg_marquardt(&p, init.state, None, &opts, &mut |_| Control::Continue).unwrap();
+    for l in st.lines() {
+        let (n, o) = l.constraint_residual();
+        assert!(n.abs() < 1e-14 && o.abs() < 1e-11, "{n} {o}");
+    }
+}
+
+#[test]
+fn too_few_frames_is_an_error_saying_how_many() {
+    let h = nominal_hand();
+    let q = support::angles(&h, 20, 3);
+    let task = support::task(&h, &q);
+    match solve(&task, &h, &SolveOptions::default(), &mut |_| Control::Continue) {
+        Err(Error::TooFewFrames { needed, have, .. }) => {
+            assert_eq!((needed, have), (27, 20));
+        }
+        other => panic!("expected TooFewFrames, got {:?}", other.map(|s| s.cost)),
+    }
+}
+
+#[test]
+fn exact_start_on_a_generic_subject_stays_exact_and_is_determined() {
+    let subj = support::subject(1001, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 50, 2001);
+    let task = support::task(&subj, &q);
+    let sol = solve(&task, &subj, &SolveOptions::default(), &mut |_| Control::Continue).unwrap();
+    let (ed, ep) = support::max_errors(&sol, &task);
+    assert!(ed < 1e-6 && ep < 1e-6, "{ed} {ep}");
+    assert!(sol.identifiability.undetermined.is_empty());
+    assert_eq!(sol.identifiability.rank, 104);
+}
+
+/// Must-show 6: data from the nominal hand (parallel flexion axes, concurrent wrist axes)
+/// leaves parameters undetermined, and the report names them.
+#[test]
+fn nominal_hand_data_reports_undetermined_parameters() {
+    let h = nominal_hand();
+    let q = support::angles(&h, 30, 4);
+    let task = support::task(&h, &q);
+    let opts = SolveOptions {
+        restarts: 0,
+        ..SolveOptions::default()
+    };
+    let sol = solve(&task, &h, &opts, &mut |_| Control::Continue).unwrap();
+    let id = &sol.identifiability;
+    assert!(id.rank < id.parameters, "rank {} of {}", id.rank, id.parameters);
+    assert!(!id.undetermined.is_empty());
+    // Parallel PIP/DIP flexion axes of the index: their positions in the flexion plane slide.
+    assert!(
+        id.undetermined
+            .iter()
+            .any(|u| u.joint.starts_with("index/") && u.kind == ParamKind::Position),
+        "{:?}",
+        id.undetermined
+    );
+    // Undetermined parameters carry no standard deviation.
+    for u in &id.undetermined {
+        let s = id.std_devs.iter().find(|s| s.joint == u.joint).unwrap();
+        match u.kind {
+            ParamKind::Direction => assert!(s.direction.is_none()),
+            ParamKind::Position => assert!(s.position.is_none()),
+        }
+    }
+}
