@@ -33,6 +33,8 @@ pub enum Error {
     Kinematics(handsynth_kinematics::Error),
     /// From `handsynth-synth`.
     Synth(handsynth_synth::Error),
+    /// From `handsynth-vision`.
+    Vision(handsynth_vision::Error),
     /// A refusal by the bindings themselves (array shapes, argument values).
     Value(String),
     /// An error already raised on the Python side (a callback's exception), passed through.
@@ -68,6 +70,12 @@ impl From<handsynth_synth::Error> for Error {
     }
 }
 
+impl From<handsynth_vision::Error> for Error {
+    fn from(e: handsynth_vision::Error) -> Self {
+        Error::Vision(e)
+    }
+}
+
 impl From<PyErr> for Error {
     fn from(e: PyErr) -> Self {
         Error::Python(e)
@@ -91,6 +99,10 @@ impl From<Error> for PyErr {
                 _ => HandsynthError::new_err(e.to_string()),
             },
             Error::Synth(e) => HandsynthError::new_err(e.to_string()),
+            Error::Vision(e) => match &e {
+                handsynth_vision::Error::Io { source, .. } => io_to_py(e.to_string(), source),
+                _ => HandsynthError::new_err(e.to_string()),
+            },
             Error::Value(m) => HandsynthError::new_err(m),
             Error::Python(e) => e,
         }

@@ -2,9 +2,10 @@
 //! CPython ≥ 3.9), wrapped by the pure-Python package `handsynth` in `python/handsynth/`.
 //!
 //! # Layout (maturin "mixed" project)
-//! * `src/` — this crate, a `cdylib` named `_native`; one file per wrapped crate
-//!   (`dq.rs`: handsynth-dualquat; `kin.rs`, `task.rs`, `files.rs`: handsynth-kinematics; `synth.rs`: handsynth-synth), plus `arrays.rs`
-//!   (numpy conversions with shape checks) and `error.rs` (the one error mapping).
+//! * `src/` — this crate, a `cdylib` named `_native`, one file per wrapped part: `dq.rs`
+//!   (handsynth-dualquat), `kin.rs`, `task.rs`, `files.rs` (handsynth-kinematics), `synth.rs`
+//!   (handsynth-synth), `vision.rs` (handsynth-vision); plus `arrays.rs` (numpy conversions
+//!   with shape checks) and `error.rs` (the one error mapping).
 //! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
 //!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
 //!   source lives under `python/` so that running pytest from the repository root imports the
@@ -18,20 +19,28 @@
 //!   εy, εz]` (`DualQuat::to_array` of handsynth-dualquat). Units mm and rad.
 //! * Errors: see [`error`]. Rust panics are never the answer to bad input: every shape,
 //!   length and finiteness precondition of the Rust API is checked here first.
-//! * Long calls (batched FK, batched point transforms) copy their inputs and release the GIL
-//!   (`Python::detach`, pyo3's name since 0.26 for `allow_threads`).
+//! * Long calls (batched FK and point transforms, file I/O, data generation, `solve`, each
+//!   frame of `track`) copy or borrow owned Rust inputs and release the GIL
+//!   (`Python::detach`, pyo3's name since 0.26 for `allow_threads`). `solve` re-attaches once
+//!   per LM iteration to call the progress callback and `Python::check_signals`: a
+//!   KeyboardInterrupt stops the solver, which returns its best state (`interrupted = True`).
 //!
 //! # Why things are hand-written
 //! * **The `.pyi` stubs** are maintained by hand, as the PyO3 guide ("Typing and IDE hints")
-//!   recommends: pyo3's `experimental-inspect` stub generation is marked experimental in 0.30
-//!   and cannot express numpy's `NDArray[np.float64]`; pyo3-stub-gen would need a generator
-//!   binary and attributes on every item. The test suite checks that every public name of the
+//!   recommends: pyo3's `experimental-inspect` stub generation is "still in active
+//!   development" in 0.30, and pyo3-stub-gen would need a generator binary and attributes on
+//!   every item; by hand the stubs can say `NDArray[np.float64]` and `ArrayLike` exactly. The test suite checks that every public name of the
 //!   native module appears in the stub, so the two cannot drift apart silently.
 //! * **The typed Python wrappers** of the module-level functions in `__init__.py` exist
 //!   because CPython's `inspect` refuses annotations in a builtin's `__text_signature__`
 //!   ("Annotations are not currently supported"), so `help()` on a native function can only
 //!   show untyped parameters. Each wrapper is one call into `_native` and takes its docstring
-//!   from the Rust `///` comment, so the documentation has one home.
+//!   from the Rust `///` comment, so the documentation has one home. Where a wrapper shows a
+//!   library default (`solve`, `random_subject`), a test compares it with the Rust value
+//!   (`solve_defaults()`, `subject_defaults()`).
+//! * **Observations to task** in `vision.rs` repeats the few lines of `handsynth track`
+//!   (branch order, good observations only, frame selection): that code lives in the CLI
+//!   binary, and vision may not depend on kinematics, so there is no library to share.
 //! * **The error mapping** ([`error::Error`]) is a local enum because the orphan rule forbids
 //!   `From<handsynth_*::Error> for PyErr` outside pyo3.
 
@@ -42,6 +51,7 @@ mod files;
 mod kin;
 mod synth;
 mod task;
+mod vision;
 
 use pyo3::prelude::*;
 
@@ -73,6 +83,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(files::generate_task, m)?)?;
     m.add_function(wrap_pyfunction!(files::random_subject, m)?)?;
     m.add_function(wrap_pyfunction!(files::subject_defaults, m)?)?;
+    m.add_class::<vision::PyTracking>()?;
+    m.add_function(wrap_pyfunction!(vision::track, m)?)?;
     m.add_class::<synth::PySolution>()?;
     m.add_class::<synth::PyDims>()?;
     m.add_function(wrap_pyfunction!(synth::solve, m)?)?;

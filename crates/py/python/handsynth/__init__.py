@@ -12,6 +12,8 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
 * Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON or URDF),
   :func:`load_task`, :func:`save_task` (``handsynth.task/1`` JSON or the thesis's text
   folders), :func:`save_task_thesis`.
+* Tracking an image sequence with a camera file: :func:`track` -> :class:`Tracking`
+  (its ``task`` goes to :func:`solve`).
 * Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; system dimensions
   :func:`dims`, :func:`tree_dims` -> :class:`Dims`.
 
@@ -45,6 +47,7 @@ from ._native import (
     ScrewMotion,
     Solution,
     Task,
+    Tracking,
     TreeModel,
     __version__,
 )
@@ -58,6 +61,7 @@ __all__ = [
     "ScrewMotion",
     "Solution",
     "Task",
+    "Tracking",
     "TreeModel",
     "__version__",
     "axes_at",
@@ -76,6 +80,7 @@ __all__ = [
     "save_task",
     "save_task_thesis",
     "sclerp",
+    "track",
     "solve",
     "solve_defaults",
     "subject_defaults",
@@ -213,6 +218,34 @@ def random_subject(
 @_doc_from(_native.subject_defaults)
 def subject_defaults() -> Tuple[float, float, float, float]:
     return _native.subject_defaults()
+
+
+@_doc_from(_native.track)
+def track(
+    images: PathLike,
+    camera: PathLike,
+    *,
+    marker_size: float,
+    labels: Optional[PathLike] = None,
+    mode: str = "contour",
+    method: str = "ippe",
+    max_reprojection: float = 1.0,
+    keep_flagged: bool = False,
+    select: Optional[int] = None,
+    progress: Optional[Callable[[int, int], Any]] = None,
+) -> Tracking:
+    return _native.track(
+        images,
+        camera,
+        marker_size=marker_size,
+        labels=labels,
+        mode=mode,
+        method=method,
+        max_reprojection=max_reprojection,
+        keep_flagged=keep_flagged,
+        select=select,
+        progress=progress,
+    )
 
 
 #: A progress callback of :func:`solve`: receives one dict per LM iteration, returns True

@@ -229,6 +229,32 @@ def random_subject(
 ) -> TreeModel: ...
 def subject_defaults() -> Tuple[float, float, float, float]: ...
 
+class Tracking:
+    """The result of track(): the task and every marker observation."""
+
+    @property
+    def task(self) -> Task: ...
+    @property
+    def frames_read(self) -> int: ...
+    @property
+    def frame_names(self) -> List[str]: ...
+    @property
+    def observations(self) -> List[Dict[str, Any]]: ...
+
+def track(
+    images: _Path,
+    camera: _Path,
+    *,
+    marker_size: float,
+    labels: Optional[_Path] = None,
+    mode: str = "contour",
+    method: str = "ippe",
+    max_reprojection: float = 1.0,
+    keep_flagged: bool = False,
+    select: Optional[int] = None,
+    progress: Optional[Callable[[int, int], Any]] = None,
+) -> Tracking: ...
+
 class Solution:
     """The fitted model, the angles of every frame, and how they were found."""
 

@@ -1,0 +1,292 @@
+//! Tracking an image sequence with a camera file (`handsynth-vision`), as a task.
+//!
+//! The conversion of per-frame observations into a task (branch order, only good
+//! observations become poses unless `keep_flagged`, frame selection) follows `handsynth
+//! track` (crates/cli/src/cmd/track.rs), which lives in the binary and cannot be shared.
+
+use std::path::PathBuf;
+
+use handsynth_kinematics::{PoseFrame, Task, TASK_SCHEMA};
+use handsynth_vision::marker::{DetectorOptions, MarkerMode};
+use handsynth_vision::pnp::PoseMethod;
+use handsynth_vision::select::{select_frames, SelectOptions};
+use handsynth_vision::sequence::ImageSequence;
+use handsynth_vision::track::{
+    Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+};
+use handsynth_vision::Camera;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::arrays;
+use crate::error::{Error, Result};
+use crate::task::PyTask;
+
+/// Branch order of the task (the kinematic model's).
+const BRANCHES: [(Finger, &str); 5] = [
+    (Finger::Index, "index"),
+    (Finger::Middle, "middle"),
+    (Finger::Third, "third"),
+    (Finger::Fourth, "fourth"),
+    (Finger::Thumb, "thumb"),
+];
+
+fn finger_name(f: Finger) -> &'static str {
+    match f {
+        Finger::Thumb => "thumb",
+        Finger::Index => "index",
+        Finger::Middle => "middle",
+        Finger::Third => "third",
+        Finger::Fourth => "fourth",
+    }
+}
+
+fn quality_name(q: Quality) -> &'static str {
+    match q {
+        Quality::Good => "good",
+        Quality::Ambiguous => "ambiguous",
+        Quality::HighError => "high_error",
+    }
+}
+
+fn usable(f: &FrameObservation, finger: Finger, keep_flagged: bool) -> bool {
+    f.finger(finger)
+        .is_some_and(|m| keep_flagged || m.quality == Quality::Good)
+}
+
+/// The result of :func:`track`.
+#[pyclass(name = "Tracking", module = "handsynth", frozen)]
+pub struct PyTracking {
+    task: Task,
+    frames: Vec<FrameObservation>,
+    names: Vec<String>,
+}
+
+#[pymethods]
+impl PyTracking {
+    /// The task: ``camera_from_nail`` poses (mm, ``pose_frame = "camera"``) of the kept frames,
+    /// branches index, middle, third, fourth, thumb; unobserved or flagged poses are NaN.
+    #[getter]
+    fn task(&self) -> PyTask {
+        PyTask(self.task.clone())
+    }
+
+    /// Number of frames read.
+    #[getter]
+    fn frames_read(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// File names of all frames read, in order.
+    #[getter]
+    fn frame_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+
+    /// Every marker observation of every frame read: dicts with ``frame``, ``name``,
+    /// ``finger``, ``quality`` (``"good"``, ``"ambiguous"``, ``"high_error"``),
+    /// ``corners_px`` ((4, 2) array), ``camera_from_nail`` ((4, 4) array),
+    /// ``reprojection_px``, ``ambiguity``, ``chosen_by_prior``, ``redetected``.
+    #[getter]
+    fn observations<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for f in &self.frames {
+            for m in &f.markers {
+                let d = PyDict::new(py);
+                d.set_item("frame", f.index)?;
+                d.set_item("name", self.names.get(f.index).cloned().unwrap_or_default())?;
+                d.set_item("finger", finger_name(m.finger))?;
+                d.set_item("quality", quality_name(m.quality))?;
+                let c: Vec<f64> = m.corners_px.iter().flat_map(|p| [p.x, p.y]).collect();
+                d.set_item("corners_px", arrays::to_py(py, c, &[4, 2])?)?;
+                d.set_item(
+                    "camera_from_nail",
+                    arrays::to_py(
+                        py,
+                        arrays::matrix_rows(&m.camera_from_marker).to_vec(),
+                        &[4, 4],
+                    )?,
+                )?;
+                d.set_item("reprojection_px", m.reprojection_px)?;
+                d.set_item("ambiguity", m.ambiguity)?;
+                d.set_item("chosen_by_prior", m.chosen_by_prior)?;
+                d.set_item("redetected", m.redetected)?;
+                out.append(d)?;
+            }
+        }
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        let observed: usize = self
+            .task
+            .poses
+            .iter()
+            .flatten()
+            .filter(|p| p.is_some())
+            .count();
+        format!(
+            "Tracking(frames_read={}, frames_kept={}, poses_observed={observed}/{})",
+            self.frames.len(),
+            self.task.n_frames(),
+            5 * self.task.n_frames()
+        )
+    }
+}
+
+/// Tracks the five nail markers through an image sequence (thesis §3.5) and returns every
+/// finger's nail pose in every frame as a task for :func:`solve` (``pose_frame = "camera"``).
+///
+/// Parameters
+/// ----------
+/// images : path
+///     A folder, a glob pattern or one image; frames in natural order (frame2 before frame10).
+/// camera : path
+///     Calibration file: OpenCV FileStorage YAML/XML or JSON.
+/// marker_size : float
+///     Side of the marker's black square, mm.
+/// labels : path, optional
+///     Finger labelling file, JSON ``{"thumb": [u, v], "index": [u, v], ...}`` with approximate
+///     pixel positions in the first frame; default: labelled from the hand's layout in the
+///     first frame with five markers.
+/// mode : {"contour", "thesis"}
+///     Marker detector: contours (default) or the thesis heuristic over Harris points.
+/// method : {"ippe", "rpp", "oi"}
+///     P4P solver.
+/// max_reprojection : float
+///     Largest RMS reprojection error (px) of a good observation.
+/// keep_flagged : bool
+///     Also keep ambiguous and high-error observations as poses.
+/// select : int, optional
+///     Keep at most this many well-conditioned, mutually distinct frames (thesis §3.7).
+/// progress : callable, optional
+///     Called as ``progress(frame_index, n_frames)`` after each frame.
+///
+/// Raises OSError for unreadable files and HandsynthError for bad calibrations, images or
+/// labels, naming the file or frame; KeyboardInterrupt (Ctrl-C) aborts. The GIL is released
+/// while each frame is processed.
+#[pyfunction]
+#[pyo3(signature = (
+    images, camera, *, marker_size, labels = None, mode = "contour", method = "ippe",
+    max_reprojection = 1.0, keep_flagged = false, select = None, progress = None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn track(
+    py: Python<'_>,
+    images: PathBuf,
+    camera: PathBuf,
+    marker_size: f64,
+    labels: Option<PathBuf>,
+    mode: &str,
+    method: &str,
+    max_reprojection: f64,
+    keep_flagged: bool,
+    select: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> Result<PyTracking> {
+    if !(marker_size.is_finite() && marker_size > 0.0) {
+        return Err(Error::value(format!(
+            "marker_size: must be a positive number of millimetres, got {marker_size}"
+        )));
+    }
+    let mode = match mode {
+        "contour" => MarkerMode::Contour,
+        "thesis" => MarkerMode::Thesis,
+        _ => {
+            return Err(Error::value(format!(
+                "mode: expected \"contour\" or \"thesis\", got {mode:?}"
+            )))
+        }
+    };
+    let method = match method {
+        "ippe" => PoseMethod::Ippe,
+        "rpp" => PoseMethod::Rpp,
+        "oi" => PoseMethod::OrthogonalIteration,
+        _ => {
+            return Err(Error::value(format!(
+                "method: expected \"ippe\", \"rpp\" or \"oi\", got {method:?}"
+            )))
+        }
+    };
+    let cam = py.detach(|| Camera::from_file(&camera))?;
+    let seq = py.detach(|| ImageSequence::open(&images))?;
+    let opts = TrackOptions {
+        detector: DetectorOptions {
+            mode,
+            ..DetectorOptions::default()
+        },
+        method,
+        max_reprojection_px: max_reprojection,
+        use_descriptors: true,
+    };
+    let mut tracker = Tracker::new(cam, marker_size, opts)?;
+    if let Some(l) = &labels {
+        tracker = tracker.with_labels(py.detach(|| FingerLabels::from_file(l))?);
+    }
+    let n = seq.len();
+    let mut frames: Vec<FrameObservation> = Vec::with_capacity(n);
+    for i in 0..n {
+        let obs = py.detach(|| -> std::result::Result<_, handsynth_vision::Error> {
+            let img = seq.load(i)?;
+            tracker.process(&img)
+        })?;
+        frames.push(obs);
+        py.check_signals()?;
+        if let Some(cb) = &progress {
+            cb.call1(py, (i, n))?;
+        }
+    }
+    if !tracker.is_initialised() {
+        return Err(Error::value(format!(
+            "{}: no frame shows all five markers (or those of the labels file): fingers could not be labelled",
+            images.display()
+        )));
+    }
+    let names: Vec<String> = seq
+        .paths()
+        .iter()
+        .map(|p| {
+            p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
+        })
+        .collect();
+    let keep: Vec<usize> = match select {
+        Some(max_frames) => select_frames(
+            &frames,
+            &SelectOptions {
+                max_frames,
+                max_reprojection_px: max_reprojection,
+                ..SelectOptions::default()
+            },
+        ),
+        None => (0..frames.len()).collect(),
+    };
+    let poses = BRANCHES
+        .iter()
+        .map(|(f, _)| {
+            keep.iter()
+                .map(|&i| {
+                    frames[i]
+                        .finger(*f)
+                        .filter(|_| usable(&frames[i], *f, keep_flagged))
+                        .map(|m| m.camera_from_marker)
+                })
+                .collect()
+        })
+        .collect();
+    let task = Task {
+        schema: TASK_SCHEMA.to_string(),
+        branches: BRANCHES.iter().map(|(_, n)| n.to_string()).collect(),
+        pose_frame: PoseFrame::Camera,
+        frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
+        poses,
+        truth: None,
+    };
+    Ok(PyTracking {
+        task,
+        frames,
+        names,
+    })
+}
