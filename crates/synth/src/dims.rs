@@ -89,19 +89,21 @@ pub fn tree_dims(
 mod tests {
     use super::*;
 
+    type Row = (
+        &'static [usize],
+        bool,
+        usize,
+        usize,
+        usize,
+        usize,
+        usize,
+        Option<f64>,
+    );
+
     /// Table 5.2, rows `(b, r, n_x⁰ = n_f⁰, n_x, n_f, m, log10 D)` and how each was built.
     #[test]
     fn reproduces_table_5_2() {
-        let rows: [(
-            &[usize],
-            bool,
-            usize,
-            usize,
-            usize,
-            usize,
-            usize,
-            Option<f64>,
-        ); 8] = [
+        let rows: [Row; 8] = [
             (
                 &[4, 4, 5, 5, 5],
                 false,

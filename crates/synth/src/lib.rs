@@ -18,6 +18,9 @@
 //! No printing: progress goes to the caller's observer.
 
 #![deny(missing_docs)]
+// NaN-rejecting checks (`!(x > 0.0)`) are deliberate, and the numerical kernels index
+// several arrays in step.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod dims;
 mod error;
