@@ -770,8 +770,19 @@ impl ViewerApp {
 
     fn paint_legend(&self, painter: &egui::Painter, rect: Rect, missing: &[String]) {
         let mut y = rect.top() + 10.0;
-        let x = rect.right() - 220.0;
         let font = egui::FontId::proportional(13.0);
+        let widest = self
+            .layers
+            .iter()
+            .filter(|l| l.visible)
+            .map(|l| {
+                painter
+                    .layout_no_wrap(l.name.clone(), font.clone(), Color32::WHITE)
+                    .size()
+                    .x
+            })
+            .fold(200.0_f32, f32::max);
+        let x = (rect.right() - widest - 40.0).max(rect.left() + 10.0);
         for l in self.layers.iter().filter(|l| l.visible) {
             painter.rect_filled(
                 Rect::from_min_size(Pos2::new(x, y + 2.0), Vec2::new(18.0, 10.0)),
@@ -827,11 +838,24 @@ pub fn paint_scene(
         let pts: Option<Vec<Pos2>> = m.corners.iter().map(proj).collect();
         if let Some(pts) = pts {
             let c = if m.measured { MEASURED_COLOUR } else { colour };
-            painter.add(Shape::convex_polygon(
-                pts,
-                c.gamma_multiply(0.35),
-                Stroke::new(1.0, c),
-            ));
+            // A square seen edge-on projects to a sliver; egui's anti-aliased fill of a
+            // degenerate polygon throws long spikes, so draw only its edges then.
+            let n = pts.len();
+            let area2: f32 = (0..n)
+                .map(|i| pts[i].x * pts[(i + 1) % n].y - pts[(i + 1) % n].x * pts[i].y)
+                .sum();
+            // (Separate segments: a joined path that doubles back has miter spikes too.)
+            if area2.abs() < 4.0 {
+                for i in 0..n {
+                    painter.line_segment([pts[i], pts[(i + 1) % n]], Stroke::new(1.0, c));
+                }
+            } else {
+                painter.add(Shape::convex_polygon(
+                    pts,
+                    c.gamma_multiply(0.35),
+                    Stroke::new(1.0, c),
+                ));
+            }
         }
     }
     let mut order: Vec<_> = scene.segments.iter().collect();

@@ -16,8 +16,8 @@
 //! * **Common normals**: from the foot on axis `i` to the foot on axis `i+1`, for every
 //!   consecutive pair of the common chain, and from the last common axis to the first axis of
 //!   each branch. Intersecting axes give a zero-length normal; it is kept (so the counts are
-//!   the chain's structure) and simply draws nothing. Parallel axes use the dualquat
-//!   convention (the foot on the first axis nearest the origin).
+//!   the chain's structure) and simply draws nothing. Axes closer than [`NEAR_PARALLEL`] to parallel use the
+//!   normal through the previous joint's location.
 //! * **Links**: the polyline base origin → joint locations of the common chain, then for each
 //!   branch from the last common joint location through its own to the nail.
 //! * **Nail frame**: the nail pose's `x`, `y`, `z` axes, [`SceneStyle::frame_length`] long, and
@@ -29,6 +29,11 @@ use handsynth_kinematics::{axes_at, fk_all, Task, TreeModel};
 use nalgebra::Vector3;
 
 use crate::Error;
+
+/// Below this angle (rad, 5°) two consecutive axes count as parallel for drawing: their
+/// common normal is taken through the previous joint's location instead of the feet of the
+/// exact common normal, which lie arbitrarily far away for nearly parallel axes.
+pub const NEAR_PARALLEL: f64 = 0.087;
 
 /// Which chain of the tree a piece belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -289,7 +294,14 @@ impl Scene {
                 location[i] = foot;
             }
             Some(p) => {
-                let (fp, fi) = axes[p].common_normal(&axes[i]);
+                // Nearly parallel axes have no well-defined common normal (its feet run off to
+                // infinity as the angle goes to zero); use the one through the previous joint.
+                let (fp, fi) = if axes[p].angle_to(&axes[i]) < NEAR_PARALLEL {
+                    let fp = axes[p].closest_point(&location[p]);
+                    (fp, axes[i].closest_point(&fp))
+                } else {
+                    axes[p].common_normal(&axes[i])
+                };
                 cover[p].push(fp);
                 cover[i].push(fi);
                 location[i] = fi;
@@ -510,6 +522,30 @@ mod tests {
                 .segments
                 .iter()
                 .any(|g| g.kind == SegmentKind::Link && (g.b - nail.translation()).norm() < 1e-9));
+        }
+    }
+
+    #[test]
+    fn nearly_parallel_axes_keep_their_normal_near_the_joint() {
+        // Second axis tilted by 1° from the first, 30 mm away: the exact common normal's feet
+        // are ~1700 mm away along the axes; the drawn one stays at the joints.
+        let mut m = planar_two_link();
+        let tilted = Vector3::new(0.0, (1f64).to_radians().sin(), (1f64).to_radians().cos());
+        m.branches[0].joints[1].axis = Line::from_point_dir(&Vector3::new(30.0, 0.0, 0.0), &tilted);
+        let s = Scene::from_model(&m, &[0.0, 0.0], &SceneStyle::default()).unwrap();
+        let n = s
+            .segments
+            .iter()
+            .find(|g| g.kind == SegmentKind::CommonNormal)
+            .unwrap();
+        assert!(n.a.norm() < 1e-9, "{:?}", n.a);
+        assert!(
+            (n.b - Vector3::new(30.0, 0.0, 0.0)).norm() < 1e-9,
+            "{:?}",
+            n.b
+        );
+        for a in s.segments.iter().filter(|g| g.kind == SegmentKind::Axis) {
+            assert!((a.b - a.a).norm() < 20.0);
         }
     }
 

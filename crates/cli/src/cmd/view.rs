@@ -43,8 +43,8 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exe = viewer_binary()?;
     let mut cmd = std::process::Command::new(&exe);
-    if !args.nominal {
-        cmd.arg("--empty");
+    if args.nominal {
+        cmd.arg("--nominal");
     }
     cmd.args(&args.files);
     let status = cmd
