@@ -46,6 +46,7 @@ enum Command {
     View(cmd::view::Args),
     Solve(cmd::solve::Args),
     Dims(cmd::dims::Args),
+    Demo(cmd::demo::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -60,6 +61,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::View(a) => cmd::view::run(a),
         Command::Solve(a) => cmd::solve::run(a),
         Command::Dims(a) => cmd::dims::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
     }
 }
 

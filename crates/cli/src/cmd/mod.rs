@@ -5,6 +5,7 @@ use std::path::Path;
 
 use anyhow::Context;
 
+pub mod demo;
 pub mod detect;
 pub mod dims;
 pub mod gen_data;

@@ -1,0 +1,824 @@
+//! `handsynth demo`: the whole pipeline on a synthetic subject, from rendered images to a
+//! fitted model, compared with the truth, with a one-page report.
+//!
+//! Steps: a seeded random subject hand around the nominal one; a smooth motion through random
+//! key configurations (inside a fraction of the joint ranges, so that the nails stay turned
+//! toward the camera and frame-to-frame motion stays within the tracker's gate); one rendered
+//! marker image per frame; tracking back to nail poses in the camera frame; frame selection
+//! (thesis §3.7); LM synthesis from the nominal hand (the initialisation estimates the base
+//! transform camera ← model); axis errors against the truth measured at the fitted anchor
+//! points (near the joints, not at the camera origin); plots and `report.html`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use handsynth_dualquat::{pose_distance, DualQuat, Line};
+use handsynth_kinematics::io::{self, thesis};
+use handsynth_kinematics::{
+    axes_at, fk_all, generate_angles, nominal_hand, random_subject, rng_for, GenOptions, PoseFrame,
+    SubjectOptions, Task, TreeModel, Truth, TASK_SCHEMA,
+};
+use handsynth_synth::quality::axis_errors;
+use handsynth_synth::{solve, Control, SolveOptions};
+use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
+use handsynth_vision::select::{select_frames, SelectOptions};
+use handsynth_vision::track::{
+    Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+};
+use handsynth_vision::Camera;
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+/// Run the whole pipeline on a synthetic subject and write a report.
+#[derive(clap::Args, Debug, Clone)]
+#[command(
+    long_about = "Runs the whole pipeline on a synthetic subject: a seeded random subject hand \
+(segment lengths, axis tilts and offsets drawn around the nominal hand), a smooth motion \
+through random key configurations, one rendered image per frame of the square nail markers as \
+a calibrated camera sees them (blur, pixel noise, background clutter), tracking of the markers \
+back to nail poses in the camera frame, frame selection (thesis §3.7), Levenberg-Marquardt \
+synthesis from the nominal hand, and a comparison with the truth: every axis's direction and \
+position error (measured at the fitted anchor point near the joint) next to the solver's \
+predicted standard deviation.\n\n\
+DIR receives model.json, model.urdf, axes.txt and anglesTest.txt (thesis format), truth.json, \
+tracked.json, camera.yml, errors.csv, convergence.png, axis_errors.png, pose_errors.png and \
+report.html (one page embedding the plots), plus frames/ with the rendered images when \
+--keep-frames is given.",
+    after_help = "EXAMPLES:\n    \
+handsynth demo\n    \
+handsynth demo --seed 3 --frames 200 -o demo3\n    \
+handsynth demo --width 640 --height 480 --frames 80 --select 30"
+)]
+pub struct Args {
+    /// Output folder.
+    #[arg(short, long, default_value = "demo_out")]
+    pub output: PathBuf,
+    /// Seed of the subject, the motion, and the image noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Number of rendered frames.
+    #[arg(long, default_value_t = 160)]
+    pub frames: usize,
+    /// Frames kept by the selection for the solve.
+    #[arg(long, default_value_t = 60)]
+    pub select: usize,
+    /// Pixel intensity noise of the images (standard deviation, intensity 0..1; 0.01 shifts a
+    /// sub-pixel corner by about 0.02 px).
+    #[arg(long, default_value_t = 0.008)]
+    pub noise: f64,
+    /// Image width, px.
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    /// Image height, px.
+    #[arg(long, default_value_t = 960)]
+    pub height: u32,
+    /// Focal length, px.
+    #[arg(long, default_value_t = 1400.0)]
+    pub focal: f64,
+    /// Side of the markers' black square, mm (sized to the nails).
+    #[arg(long, default_value_t = 9.0)]
+    pub marker_mm: f64,
+    /// Fraction of each joint's range the motion uses (around the range's middle).
+    #[arg(long, default_value_t = 0.45)]
+    pub range: f64,
+    /// Focal length the tracker is TOLD, px (default: the true one). A wrong value shows how a
+    /// miscalibrated camera corrupts the result.
+    #[arg(long)]
+    pub assumed_focal: Option<f64>,
+    /// Keep the rendered frames in DIR/frames.
+    #[arg(long)]
+    pub keep_frames: bool,
+}
+
+/// Joint order of the task's branches = the model's branch order.
+const FINGERS: [Finger; 5] = [
+    Finger::Index,
+    Finger::Middle,
+    Finger::Third,
+    Finger::Fourth,
+    Finger::Thumb,
+];
+
+/// Everything the pipeline produced (the e2e tests read it).
+pub struct Outcome {
+    /// Per-axis rows.
+    pub axes: Vec<AxisRow>,
+    /// Frames rendered, tracked with all five fingers good, kept.
+    pub frames: (usize, usize, usize),
+    /// Wall time, s.
+    pub seconds: f64,
+    /// RMS nail residual of the fit (mm, rad).
+    pub rms: (f64, f64),
+    /// Median tracked pose error against the truth (deg, mm).
+    pub median_pose_error: (f64, f64),
+}
+
+/// One axis's error and predicted standard deviation.
+pub struct AxisRow {
+    /// Qualified joint name.
+    pub joint: String,
+    /// Direction error, rad.
+    pub direction: f64,
+    /// Position error near the joint, mm.
+    pub position: f64,
+    /// Predicted direction standard deviation, rad (None: undetermined).
+    pub direction_std: Option<f64>,
+    /// Predicted position standard deviation, mm.
+    pub position_std: Option<f64>,
+}
+
+impl Outcome {
+    /// Largest direction error, rad.
+    pub fn max_direction(&self) -> f64 {
+        self.axes.iter().map(|a| a.direction).fold(0.0, f64::max)
+    }
+    /// Largest position error, mm.
+    pub fn max_position(&self) -> f64 {
+        self.axes.iter().map(|a| a.position).fold(0.0, f64::max)
+    }
+}
+
+/// Runs the command.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let out = run_pipeline(&a, true)?;
+    let dir = &a.output;
+    println!(
+        "demo: {} frames rendered, {} tracked with all five nails, {} used; {:.1} s",
+        out.frames.0, out.frames.1, out.frames.2, out.seconds
+    );
+    println!(
+        "tracked nail poses vs truth (median): {:.3} deg, {:.3} mm",
+        out.median_pose_error.0, out.median_pose_error.1
+    );
+    println!(
+        "recovered axes vs truth: max direction error {:.3} deg, max position error {:.3} mm (target 1 deg, 1 mm)",
+        out.max_direction().to_degrees(),
+        out.max_position()
+    );
+    println!("report: {}", dir.join("report.html").display());
+    Ok(())
+}
+
+fn camera_placement(model: &TreeModel, q: &[f64], camera: &Camera) -> DualQuat {
+    // Look at the hand from the dorsal side, turned toward the thumb so that its nail (which
+    // faces sideways at rest) is seen too: the viewing direction halves the angle between the
+    // mean dorsal nail normal and the thumb nail normal.
+    let poses = fk_all(model, q);
+    let n = |p: &DualQuat| p.transform_vector(&Vector3::z());
+    let thumb = model.branch_index("thumb");
+    let mut dorsal = Vector3::zeros();
+    let mut centre = Vector3::zeros();
+    for (k, p) in poses.iter().enumerate() {
+        centre += p.translation();
+        if Some(k) != thumb {
+            dorsal += n(p);
+        }
+    }
+    centre /= poses.len().max(1) as f64;
+    let dorsal = dorsal.try_normalize(1e-9).unwrap_or_else(Vector3::z);
+    let normal = match thumb {
+        Some(t) => (dorsal + n(&poses[t]))
+            .try_normalize(1e-9)
+            .unwrap_or(dorsal),
+        None => dorsal,
+    };
+    let extent = poses
+        .iter()
+        .map(|p| (p.translation() - centre).norm())
+        .fold(10.0, f64::max);
+    // The nails span about 55 % of the shorter image side.
+    let span_px = 0.275 * f64::from(camera.width.min(camera.height));
+    let dist = camera.fx.min(camera.fy) * (extent + 15.0) / span_px;
+    let rot = UnitQuaternion::rotation_between(&(-normal), &Vector3::z()).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+    });
+    let eye = centre + normal * dist;
+    DualQuat::from_rotation_translation(&rot, &(-(rot * eye)))
+}
+
+/// A smooth path through key configurations (linear in the angles, eased at the keys).
+fn motion(model: &TreeModel, a: &Args) -> Vec<Vec<f64>> {
+    let n_keys = (a.frames / 20).max(2) + 1;
+    let keys = generate_angles(
+        model,
+        &GenOptions {
+            poses: n_keys,
+            zero: false,
+            nolimits: false,
+            smooth: false,
+        },
+        &mut rng_for(a.seed, 0),
+    );
+    let mid: Vec<f64> = model.joints().map(|j| j.mid_range()).collect();
+    let keys: Vec<Vec<f64>> = keys
+        .iter()
+        .map(|q| {
+            q.iter()
+                .zip(&mid)
+                .map(|(x, m)| m + a.range * (x - m))
+                .collect()
+        })
+        .collect();
+    let segs = n_keys - 1;
+    (0..a.frames)
+        .map(|f| {
+            let s = if a.frames > 1 {
+                f as f64 * segs as f64 / (a.frames - 1) as f64
+            } else {
+                0.0
+            };
+            let k = (s.floor() as usize).min(segs - 1);
+            let t = s - k as f64;
+            let t = t * t * (3.0 - 2.0 * t);
+            keys[k]
+                .iter()
+                .zip(&keys[k + 1])
+                .map(|(x, y)| x + t * (y - x))
+                .collect()
+        })
+        .collect()
+}
+
+/// The pipeline; `write` = write the output folder.
+pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
+    if a.frames < 10 {
+        bail!("--frames {}: at least 10 frames are needed", a.frames);
+    }
+    if a.select < 5 {
+        bail!("--select {}: at least 5 frames are needed", a.select);
+    }
+    super::vision_common::check_marker_size(a.marker_mm)?;
+    if !(a.noise >= 0.0 && a.noise.is_finite()) {
+        bail!("--noise {} must be >= 0", a.noise);
+    }
+    if !(a.range > 0.0 && a.range <= 1.0) {
+        bail!("--range {} must be in (0, 1]", a.range);
+    }
+    let start = Instant::now();
+    let nominal = nominal_hand();
+    let mut subject = random_subject(
+        &nominal,
+        &SubjectOptions {
+            scale_min: 0.85,
+            scale_max: 1.15,
+            tilt_deg: 5.0,
+            offset_mm: 2.0,
+        },
+        &mut rng_for(a.seed, 1),
+    )?;
+    subject.name = format!("demo subject seed {}", a.seed);
+    let camera = Camera::new(
+        a.focal,
+        a.focal,
+        f64::from(a.width) / 2.0 - 0.5,
+        f64::from(a.height) / 2.0 - 0.5,
+        a.width,
+        a.height,
+    )?;
+    let angles = motion(&subject, a);
+    let mid: Vec<f64> = subject.joints().map(|j| j.mid_range()).collect();
+    let cam_from_model = camera_placement(&subject, &mid, &camera);
+    // Truth: nail poses in the camera; a nail turned away from the camera (its marker seen
+    // from behind or nearly edge-on) is not drawn.
+    let truth_poses: Vec<Vec<DualQuat>> = angles
+        .iter()
+        .map(|q| {
+            fk_all(&subject, q)
+                .into_iter()
+                .map(|p| cam_from_model * p)
+                .collect()
+        })
+        .collect();
+    let visible = |p: &DualQuat| {
+        let n = p.transform_vector(&Vector3::z());
+        let t = p.translation();
+        t.z > 0.0 && n.dot(&(-t.normalize())) > 0.25
+    };
+    // The sequence starts at the first frame that shows all five nails (the tracker labels
+    // the fingers on its first frame with enough markers).
+    let f0 = truth_poses
+        .iter()
+        .position(|ps| ps.iter().all(|p| visible(p)))
+        .context("no frame shows all five nails: try another --seed or a smaller --range")?;
+    let angles: Vec<Vec<f64>> = angles[f0..].to_vec();
+    let truth_poses: Vec<Vec<DualQuat>> = truth_poses[f0..].to_vec();
+    let opts = RenderOptions {
+        supersample: 3,
+        blur_sigma_px: 0.6,
+        noise_sigma: a.noise,
+        clutter: 20,
+        ..RenderOptions::default()
+    };
+    let images: Vec<handsynth_vision::GrayImage> = truth_poses
+        .par_iter()
+        .enumerate()
+        .map(|(f, ps)| {
+            let specs: Vec<MarkerSpec> = ps
+                .iter()
+                .filter(|p| visible(p))
+                .map(|p| MarkerSpec::plain(*p, a.marker_mm))
+                .collect();
+            let o = RenderOptions {
+                seed: a.seed.wrapping_mul(1_000_003).wrapping_add(f as u64),
+                ..opts.clone()
+            };
+            render(&camera, &specs, &o)
+        })
+        .collect();
+    let t_render = start.elapsed().as_secs_f64();
+    if write {
+        std::fs::create_dir_all(&a.output)
+            .with_context(|| format!("cannot create {}", a.output.display()))?;
+        if a.keep_frames {
+            let fd = a.output.join("frames");
+            std::fs::create_dir_all(&fd)
+                .with_context(|| format!("cannot create {}", fd.display()))?;
+            for (f, img) in images.iter().enumerate() {
+                let p = fd.join(format!("frame_{f:04}.png"));
+                img.to_luma8()
+                    .save(&p)
+                    .with_context(|| format!("cannot write {}", p.display()))?;
+            }
+        }
+    }
+    // Track with the camera the user believes in.
+    let mut told = camera.clone();
+    if let Some(f) = a.assumed_focal {
+        if !(f > 0.0 && f.is_finite()) {
+            bail!("--assumed-focal {f} must be positive");
+        }
+        told.fx = f;
+        told.fy = f;
+    }
+    // Finger labels, as a user gives them with `handsynth track --labels` (approximate pixel
+    // positions in the frame the tracker labels on): here the projected true nail centres.
+    // The tracker's automatic labelling from the hand's layout assumes a flat, open hand (the
+    // four nails in a row), which a random configuration need not be. Until the tracker has
+    // labelled (it needs a frame with all five markers detected) it holds no state, so it is
+    // re-created with the labels of the frame at hand.
+    let labels_at = |f: usize| {
+        let mut labels = FingerLabels::default();
+        for (k, b) in subject.branches.iter().enumerate() {
+            let p = truth_poses[f][k];
+            if !visible(&p) {
+                continue;
+            }
+            let uv = camera.project(&p.translation()).map(|c| [c.x, c.y]);
+            match b.name.as_str() {
+                "index" => labels.index = uv,
+                "middle" => labels.middle = uv,
+                "third" => labels.third = uv,
+                "fourth" => labels.fourth = uv,
+                "thumb" => labels.thumb = uv,
+                _ => {}
+            }
+        }
+        labels
+    };
+    let mut tracker = Tracker::new(told.clone(), a.marker_mm, TrackOptions::default())?;
+    let mut obs: Vec<FrameObservation> = Vec::with_capacity(images.len());
+    for (f, img) in images.iter().enumerate() {
+        if !tracker.is_initialised() {
+            tracker = Tracker::new(told.clone(), a.marker_mm, TrackOptions::default())?
+                .with_labels(labels_at(f));
+        }
+        obs.push(
+            tracker
+                .process(img)
+                .with_context(|| format!("tracking frame {f}"))?,
+        );
+    }
+    drop(images);
+    if !tracker.is_initialised() {
+        bail!("no rendered frame shows all five markers: the tracker could not label the fingers");
+    }
+    let t_track = start.elapsed().as_secs_f64();
+    let complete = obs
+        .iter()
+        .filter(|o| {
+            FINGERS
+                .iter()
+                .all(|f| o.finger(*f).is_some_and(|m| m.quality == Quality::Good))
+        })
+        .count();
+    if write {
+        let per: Vec<String> = FINGERS
+            .iter()
+            .map(|f| {
+                let seen = obs.iter().filter(|o| o.finger(*f).is_some()).count();
+                let good = obs
+                    .iter()
+                    .filter(|o| o.finger(*f).is_some_and(|m| m.quality == Quality::Good))
+                    .count();
+                format!("{f:?} {good}/{seen}")
+            })
+            .collect();
+        eprintln!(
+            "tracked {} frames in {:.1} s (rendering {:.1} s): good/seen per finger {}; {} frames with all five good",
+            obs.len(),
+            t_track - t_render,
+            t_render,
+            per.join(", "),
+            complete
+        );
+    }
+    let so = SelectOptions {
+        max_frames: a.select,
+        // Keep up to --select frames: the diversity order still decides which.
+        min_distance: 0.0,
+        ..SelectOptions::default()
+    };
+    let mut keep = select_frames(&obs, &so);
+    keep.sort_unstable();
+    if keep.len() < 5 {
+        bail!(
+            "frame selection kept {} frames (of {} rendered, {} with all five nails tracked): too few to solve",
+            keep.len(),
+            obs.len(),
+            complete
+        );
+    }
+    let branch_names: Vec<String> = subject.branches.iter().map(|b| b.name.clone()).collect();
+    let finger_of = |name: &str| match name {
+        "index" => Some(Finger::Index),
+        "middle" => Some(Finger::Middle),
+        "third" => Some(Finger::Third),
+        "fourth" => Some(Finger::Fourth),
+        "thumb" => Some(Finger::Thumb),
+        _ => None,
+    };
+    let mut poses: Vec<Vec<Option<DualQuat>>> = Vec::new();
+    let mut pose_err: Vec<(f64, f64)> = Vec::new(); // per kept frame: mean (deg, mm)
+    let mut all_err: Vec<(f64, f64)> = Vec::new();
+    for (k, name) in branch_names.iter().enumerate() {
+        let fi = finger_of(name).with_context(|| format!("unknown branch {name}"))?;
+        poses.push(
+            keep.iter()
+                .map(|&i| {
+                    obs[i]
+                        .finger(fi)
+                        .filter(|m| m.quality == Quality::Good)
+                        .map(|m| m.camera_from_marker)
+                })
+                .collect(),
+        );
+        let _ = k;
+    }
+    for (j, &i) in keep.iter().enumerate() {
+        let mut s = (0.0, 0.0, 0usize);
+        for (k, b) in poses.iter().enumerate() {
+            if let Some(p) = b[j] {
+                // A plain square marker does not fix its in-plane orientation (the solver fits
+                // each marker's mounting): compare modulo quarter turns about the nail normal.
+                let (ang, d) = (0..4)
+                    .map(|q| {
+                        let turn = DualQuat::from_rotation_translation(
+                            &UnitQuaternion::from_axis_angle(
+                                &Vector3::z_axis(),
+                                f64::from(q) * std::f64::consts::FRAC_PI_2,
+                            ),
+                            &Vector3::zeros(),
+                        );
+                        pose_distance(&(p * turn), &truth_poses[i][k])
+                    })
+                    .fold((f64::INFINITY, f64::INFINITY), |m, x| {
+                        if x.0 < m.0 {
+                            x
+                        } else {
+                            m
+                        }
+                    });
+                all_err.push((ang.to_degrees(), d));
+                s = (s.0 + ang.to_degrees(), s.1 + d, s.2 + 1);
+            }
+        }
+        let n = s.2.max(1) as f64;
+        pose_err.push((s.0 / n, s.1 / n));
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let median_pose_error = (
+        median(all_err.iter().map(|e| e.0).collect()),
+        median(all_err.iter().map(|e| e.1).collect()),
+    );
+    let names_frames: Vec<String> = keep.iter().map(|i| format!("frame_{i:04}.png")).collect();
+    let task = Task {
+        schema: TASK_SCHEMA.to_string(),
+        branches: branch_names.clone(),
+        pose_frame: PoseFrame::Camera,
+        frame_names: names_frames.clone(),
+        poses,
+        truth: None,
+    };
+    // Solve from the nominal hand.
+    let solve_start = Instant::now();
+    let mut curve: Vec<(f64, f64)> = Vec::new();
+    let sol = solve(&task, &nominal, &SolveOptions::default(), &mut |p| {
+        curve.push((
+            solve_start.elapsed().as_secs_f64(),
+            p.iteration.cost.max(1e-300),
+        ));
+        Control::Continue
+    })
+    .context("the solver failed on the tracked poses")?;
+    // Truth axes in the data frame (camera) at the task's frame 1.
+    let truth_axes: Vec<Line> = axes_at(&subject, &angles[keep[0]])
+        .iter()
+        .map(|l| cam_from_model.transform_line(l))
+        .collect();
+    let names = sol.problem.model.qualified_joint_names();
+    let lines = sol.state.lines();
+    let points: Vec<Vector3<f64>> = sol.state.axes.iter().map(|x| x.point).collect();
+    if names != subject.qualified_joint_names() {
+        bail!("the fitted model's joints differ from the subject's");
+    }
+    let errs = axis_errors(&names, &lines, &points, &truth_axes);
+    let id = &sol.identifiability;
+    let axes: Vec<AxisRow> = errs
+        .iter()
+        .enumerate()
+        .map(|(i, e)| AxisRow {
+            joint: e.joint.clone(),
+            direction: e.direction,
+            position: e.position,
+            direction_std: id.std_devs.get(i).and_then(|s| s.direction),
+            position_std: id.std_devs.get(i).and_then(|s| s.position),
+        })
+        .collect();
+    let outcome = Outcome {
+        axes,
+        frames: (obs.len(), complete, keep.len()),
+        seconds: start.elapsed().as_secs_f64(),
+        rms: sol.rms,
+        median_pose_error,
+    };
+    if write {
+        let d = &a.output;
+        let w = |name: &str, text: &str| super::write_output(Some(&d.join(name)), text);
+        w("model.json", &io::model_to_json(&sol.model))?;
+        match io::urdf::model_to_urdf(&sol.model) {
+            Ok(u) => w("model.urdf", &u)?,
+            Err(e) => eprintln!("warning: no model.urdf: {e}"),
+        }
+        let fitted = Task {
+            truth: Some(Truth {
+                model: sol.model.clone(),
+                angles: sol.angles.clone(),
+            }),
+            ..task.clone()
+        };
+        thesis::write_thesis_dir(d, &fitted)
+            .with_context(|| format!("cannot write the thesis files in {}", d.display()))?;
+        io::write_task_json(&d.join("tracked.json"), &task)?;
+        let truth_task = Task {
+            frame_names: names_frames,
+            poses: (0..branch_names.len())
+                .map(|k| keep.iter().map(|&i| Some(truth_poses[i][k])).collect())
+                .collect(),
+            ..task.clone()
+        };
+        io::write_task_json(&d.join("truth.json"), &truth_task)?;
+        w("truth_model.json", &io::model_to_json(&subject))?;
+        w("camera.yml", &camera.to_opencv_yaml())?;
+        let mut csv = String::from(
+            "joint,direction_error_deg,direction_std_deg,position_error_mm,position_std_mm\n",
+        );
+        for r in &outcome.axes {
+            let _ = writeln!(
+                csv,
+                "{},{:.6},{},{:.6},{}",
+                r.joint,
+                r.direction.to_degrees(),
+                r.direction_std
+                    .map_or("undetermined".into(), |s| format!("{:.6}", s.to_degrees())),
+                r.position,
+                r.position_std
+                    .map_or("undetermined".into(), |s| format!("{s:.6}")),
+            );
+        }
+        w("errors.csv", &csv)?;
+        let mut warn = Vec::new();
+        if let Err(e) = plot_convergence(&d.join("convergence.png"), &curve) {
+            warn.push(format!("convergence.png: {e}"));
+        }
+        if let Err(e) = plot_axes(&d.join("axis_errors.png"), &outcome.axes) {
+            warn.push(format!("axis_errors.png: {e}"));
+        }
+        if let Err(e) = plot_pose_errors(&d.join("pose_errors.png"), &keep, &pose_err) {
+            warn.push(format!("pose_errors.png: {e}"));
+        }
+        for x in &warn {
+            eprintln!("warning: no {x}");
+        }
+        let times = (t_render, t_track - t_render, sol.seconds);
+        w(
+            "report.html",
+            &report_html(a, &outcome, times, id.condition),
+        )?;
+    }
+    Ok(outcome)
+}
+
+fn plot_convergence(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (800, 400)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (i as f64, c.1.log10().max(-30.0)))
+        .collect();
+    let n = pts.len().max(2) as f64;
+    let lo = pts.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption("LM convergence (all runs in order)", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..n, lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("log10 cost")
+        .draw()?;
+    chart.draw_series(LineSeries::new(pts, &BLUE))?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_axes(path: &Path, axes: &[AxisRow]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(350);
+    let n = axes.len() as f64;
+    for (area, title, unit, get) in [
+        (
+            &top,
+            "direction error (dots) and predicted std dev (crosses), deg",
+            "deg",
+            Box::new(|r: &AxisRow| {
+                (
+                    r.direction.to_degrees(),
+                    r.direction_std.map(f64::to_degrees),
+                )
+            }) as Box<dyn Fn(&AxisRow) -> (f64, Option<f64>)>,
+        ),
+        (
+            &bottom,
+            "position error near the joint (dots) and predicted std dev (crosses), mm",
+            "mm",
+            Box::new(|r: &AxisRow| (r.position, r.position_std)),
+        ),
+    ] {
+        let vals: Vec<(f64, Option<f64>)> = axes.iter().map(|r| get(r)).collect();
+        let hi = vals
+            .iter()
+            .flat_map(|(e, s)| [*e, s.unwrap_or(0.0)])
+            .fold(1.0_f64, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.5..n - 0.5, 0.0..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("joint (wrist FE, AA, PS, then index, middle, third, fourth, thumb)")
+            .y_desc(unit)
+            .draw()?;
+        chart.draw_series(LineSeries::new([(-0.5, 1.0), (n - 0.5, 1.0)], &RED))?;
+        chart.draw_series(
+            vals.iter()
+                .enumerate()
+                .map(|(i, (e, _))| Circle::new((i as f64, *e), 4, BLUE.filled())),
+        )?;
+        chart.draw_series(
+            vals.iter()
+                .enumerate()
+                .filter_map(|(i, (_, s))| s.map(|s| Cross::new((i as f64, s), 5, BLACK))),
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn plot_pose_errors(path: &Path, keep: &[usize], err: &[(f64, f64)]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (1000, 400)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (l, r) = root.split_horizontally(500);
+    let xmax = keep.last().map_or(1.0, |&k| k as f64 + 1.0);
+    for (area, title, idx) in [
+        (&l, "tracked nail pose error, deg (mean of fingers)", 0usize),
+        (&r, "tracked nail pose error, mm (mean of fingers)", 1usize),
+    ] {
+        let v: Vec<(f64, f64)> = keep
+            .iter()
+            .zip(err)
+            .map(|(&k, e)| (k as f64, if idx == 0 { e.0 } else { e.1 }))
+            .collect();
+        let hi = v.iter().map(|p| p.1).fold(1e-3, f64::max) * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..xmax, 0.0..hi)?;
+        chart.configure_mesh().x_desc("frame").draw()?;
+        chart.draw_series(v.iter().map(|p| Circle::new(*p, 3, BLUE.filled())))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn report_html(a: &Args, o: &Outcome, times: (f64, f64, f64), condition: f64) -> String {
+    let mut h = String::new();
+    let md = o.max_direction().to_degrees();
+    let mp = o.max_position();
+    let ok = md <= 1.0 && mp <= 1.0;
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>handsynth demo</title>\
+<style>body{{font-family:sans-serif;max-width:1050px;margin:auto}}table{{border-collapse:collapse}}\
+td,th{{border:1px solid #aaa;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}\
+.bad{{background:#fcc}}</style></head><body>\n<h1>handsynth demo (seed {seed})</h1>\n\
+<p>Synthetic subject, {w}×{hh} px camera (f = {f} px), {mm} mm markers, pixel noise σ = {noise}; \
+{n0} frames rendered, {n1} with all five nails tracked, {n2} selected for the solve. \
+Rendering {tr:.1} s, tracking {tt:.1} s, solve {ts:.1} s; total {tot:.1} s.</p>\n\
+<p>Tracked nail poses against the truth (median over nails and frames): {pe0:.3} deg, {pe1:.3} mm. \
+Fit RMS nail residual {r0:.3} mm / {r1:.4} rad; condition of the reduced system {cond:.2e}.</p>\n\
+<p><b>Recovered axes: max direction error {md:.3} deg, max position error {mp:.3} mm \
+(target 1 deg, 1 mm: {verdict}).</b> Errors are measured at each fitted axis's anchor point, \
+near the joint, against the true axis in the camera frame at the task's first frame.</p>\n",
+        seed = a.seed,
+        w = a.width,
+        hh = a.height,
+        f = a.focal,
+        mm = a.marker_mm,
+        noise = a.noise,
+        n0 = o.frames.0,
+        n1 = o.frames.1,
+        n2 = o.frames.2,
+        tr = times.0,
+        tt = times.1,
+        ts = times.2,
+        tot = o.seconds,
+        pe0 = o.median_pose_error.0,
+        pe1 = o.median_pose_error.1,
+        r0 = o.rms.0,
+        r1 = o.rms.1,
+        cond = condition,
+        verdict = if ok { "reached" } else { "NOT reached" },
+    );
+    let _ = write!(
+        h,
+        "<h2>Per-axis error and predicted standard deviation</h2>\n<img src=\"axis_errors.png\" alt=\"axis errors\">\n\
+<h2>Convergence</h2>\n<img src=\"convergence.png\" alt=\"convergence\">\n\
+<h2>Per-frame pose error of the tracker</h2>\n<img src=\"pose_errors.png\" alt=\"pose errors\">\n\
+<h2>Table</h2>\n<table><tr><th>joint</th><th>direction error, deg</th><th>predicted std, deg</th>\
+<th>ratio</th><th>position error, mm</th><th>predicted std, mm</th><th>ratio</th></tr>\n"
+    );
+    let f = |x: Option<f64>| x.map_or("undetermined".to_string(), |v| format!("{v:.3}"));
+    for r in &o.axes {
+        let ds = r.direction_std.map(f64::to_degrees);
+        let rd = ds.map(|s| r.direction.to_degrees() / s.max(1e-12));
+        let rp = r.position_std.map(|s| r.position / s.max(1e-12));
+        let cls = |bad: bool| if bad { " class=\"bad\"" } else { "" };
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td{}>{:.3}</td><td>{}</td><td>{}</td><td{}>{:.3}</td><td>{}</td><td>{}</td></tr>",
+            esc(&r.joint),
+            cls(r.direction.to_degrees() > 1.0),
+            r.direction.to_degrees(),
+            f(ds),
+            f(rd),
+            cls(r.position > 1.0),
+            r.position,
+            f(r.position_std),
+            f(rp),
+        );
+    }
+    h.push_str(
+        "</table>\n<p>ratio = error / predicted std dev: for an unbiased fit it is of order 1 \
+(a 2-D error with the std dev as root sum of two variances: mostly below 2).</p>\n</body></html>\n",
+    );
+    h
+}
