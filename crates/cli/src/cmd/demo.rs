@@ -56,7 +56,7 @@ pub struct Args {
     #[arg(short, long, default_value = "demo_out")]
     pub output: PathBuf,
     /// Seed of the subject, the motion, and the image noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 2)]
     pub seed: u64,
     /// Number of rendered frames.
     #[arg(long, default_value_t = 160)]
@@ -81,7 +81,7 @@ pub struct Args {
     #[arg(long, default_value_t = 9.0)]
     pub marker_mm: f64,
     /// Fraction of each joint's range the motion uses (around the range's middle).
-    #[arg(long, default_value_t = 0.45)]
+    #[arg(long, default_value_t = 0.3)]
     pub range: f64,
     /// Focal length the tracker is TOLD, px (default: the true one). A wrong value shows how a
     /// miscalibrated camera corrupts the result.
