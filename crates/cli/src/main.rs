@@ -66,8 +66,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(cli) {
+    // `solve -S ga` has the GA's own options (thesis App. D.1.2), some of whose short names
+    // mean other things to the LM: it is parsed separately (cmd/solve_ga.rs).
+    let argv: Vec<String> = std::env::args().collect();
+    let result =
+        if argv.get(1).map(String::as_str) == Some("solve") && cmd::solve_ga::selects_ga(&argv) {
+            cmd::solve_ga::run_from(&argv[1..])
+        } else {
+            run(Cli::parse())
+        };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

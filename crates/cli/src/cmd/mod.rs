@@ -14,6 +14,7 @@ pub mod model;
 pub mod render;
 pub mod simulate_pose;
 pub mod solve;
+pub mod solve_ga;
 pub mod track;
 pub mod view;
 pub mod vision_common;

@@ -163,7 +163,9 @@ fn crossover(
 }
 
 /// Mutation (thesis Alg. 5, whose body the OCR lost; our reading): one chromosome chosen at
-/// random receives Gaussian noise of standard deviation `sigma · scale(c)` on every component.
+/// random either receives Gaussian noise of standard deviation `sigma · scale(c)` on every
+/// component or, with probability one half when the problem offers
+/// [`GaProblem::random_chromosome`], is replaced by a fresh random value.
 fn mutate<P: GaProblem + ?Sized>(
     p: &P,
     x: &mut [f64],
@@ -172,6 +174,15 @@ fn mutate<P: GaProblem + ?Sized>(
     rng: &mut ChaCha8Rng,
 ) {
     let c = rng.random_range(0..chromosomes.len());
+    let reset = rng.random::<bool>();
+    if reset {
+        if let Some(v) = p.random_chromosome(c, rng) {
+            if v.len() == chromosomes[c].len() {
+                x[chromosomes[c].clone()].copy_from_slice(&v);
+                return;
+            }
+        }
+    }
     let s = sigma * p.mutation_scale(c);
     for v in &mut x[chromosomes[c].clone()] {
         let n: f64 = StandardNormal.sample(rng);
@@ -195,9 +206,17 @@ fn breed_genetic<P: GaProblem + ?Sized>(
     let elites = o.n_elites();
     let w = weights(pop, o.fitness);
     let total: f64 = w.iter().sum();
+    // With local search, elites are polished again: a near-solution whose descent was cut
+    // by the iteration cap goes on descending (a converged one stops at once).
     let mut out: Vec<Child> = pop[..elites]
         .iter()
-        .map(|i| Child::Keep(i.clone()))
+        .map(|i| {
+            if o.local_search {
+                Child::Eval(i.x.clone())
+            } else {
+                Child::Keep(i.clone())
+            }
+        })
         .collect();
     while out.len() < n {
         let (a, b) = (roulette(&w, total, rng), roulette(&w, total, rng));

@@ -52,12 +52,16 @@ impl RandomBox {
 /// The synthesis problem for the GA.
 pub struct MechanismGa<'a> {
     problem: &'a Problem,
+    /// The same problem with every axis held: the local search first fits the angles of a
+    /// new individual's axes (a per-frame inverse kinematics) before moving everything.
+    angles_only: Problem,
     prior: Option<&'a Prior>,
     lm: LmOptions,
     bounds: RandomBox,
     seeds: Vec<State>,
     seed_fraction: f64,
     seed_sigma: f64,
+    prior_schedule: Vec<f64>,
 }
 
 impl<'a> MechanismGa<'a> {
@@ -70,15 +74,28 @@ impl<'a> MechanismGa<'a> {
         lm: LmOptions,
         bounds: RandomBox,
     ) -> Self {
+        let mut angles_only = problem.clone();
+        angles_only.set_free(vec![false; problem.n_joints()]);
         Self {
             problem,
+            angles_only,
             prior,
             lm,
             bounds,
             seeds: Vec::new(),
             seed_fraction: 0.0,
             seed_sigma: 0.0,
+            prior_schedule: Vec::new(),
         }
+    }
+
+    /// With a prior, runs the local search's LM once per weight of `weights` (the prior's own
+    /// weight is replaced; 0 means no prior), splitting the iterations evenly: the relaxed
+    /// prior of the LM strategy, so that a seeded individual descends to the exact solution
+    /// nearest the prior's model.
+    pub fn with_prior_schedule(mut self, weights: Vec<f64>) -> Self {
+        self.prior_schedule = weights;
+        self
     }
 
     /// Starts a fraction of the initial population from `seeds` (e.g. the anatomical
@@ -205,10 +222,47 @@ impl GaProblem for MechanismGa<'_> {
         self.problem.data_cost(&self.decode(x)).0
     }
 
+    /// Levenberg-Marquardt: a few iterations over the angles alone (the axes held), then
+    /// everything, `max_iterations` in all.
     fn local_search(&self, x: &mut Vec<f64>, max_iterations: usize) -> f64 {
-        let st = self.decode(x);
+        let mut st = self.decode(x);
+        let n_angles = (max_iterations / 4).clamp(1, 10);
+        let ao = LmOptions {
+            max_iterations: n_angles,
+            ..self.lm.clone()
+        };
+        if let Ok((s, _)) =
+            levenberg_marquardt(&self.angles_only, st.clone(), None, &ao, &mut |_| {
+                Control::Continue
+            })
+        {
+            st = s;
+        }
+        let remaining = max_iterations.saturating_sub(n_angles).max(1);
+        if let (Some(p), false) = (self.prior, self.prior_schedule.is_empty()) {
+            let per = (remaining / self.prior_schedule.len()).max(1);
+            let opts = LmOptions {
+                max_iterations: per,
+                ..self.lm.clone()
+            };
+            for &w in &self.prior_schedule {
+                let pr = Prior {
+                    axes: p.axes.clone(),
+                    weight: w,
+                };
+                let pr = (w > 0.0).then_some(&pr);
+                match levenberg_marquardt(self.problem, st.clone(), pr, &opts, &mut |_| {
+                    Control::Continue
+                }) {
+                    Ok((s, _)) => st = s,
+                    Err(_) => return f64::MAX,
+                }
+            }
+            *x = self.encode(&st);
+            return self.problem.data_cost(&st).0;
+        }
         let opts = LmOptions {
-            max_iterations: max_iterations.max(1),
+            max_iterations: remaining,
             ..self.lm.clone()
         };
         match levenberg_marquardt(self.problem, st, self.prior, &opts, &mut |_| {
@@ -229,6 +283,34 @@ impl GaProblem for MechanismGa<'_> {
             let d = if n > 1e-12 { d / n } else { Vector3::z() };
             x[6 * i..6 * i + 3].copy_from_slice(d.as_slice());
         }
+    }
+
+    fn random_chromosome(&self, c: usize, rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
+        let r = self.r();
+        let b = &self.bounds;
+        Some(if c < 2 * r {
+            if c % 2 == 0 {
+                let v: Vector3<f64> = loop {
+                    let v = Vector3::new(
+                        StandardNormal.sample(rng),
+                        StandardNormal.sample(rng),
+                        StandardNormal.sample(rng),
+                    );
+                    if v.norm() > 1e-6 {
+                        break v;
+                    }
+                };
+                v.normalize().as_slice().to_vec()
+            } else {
+                (0..3)
+                    .map(|k| b.center[k] + rng.random_range(-1.0..1.0) * b.half_extent)
+                    .collect()
+            }
+        } else {
+            (0..self.frames())
+                .map(|_| rng.random_range(-b.max_angle..b.max_angle))
+                .collect()
+        })
     }
 
     fn mutation_scale(&self, c: usize) -> f64 {

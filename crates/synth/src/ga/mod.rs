@@ -56,6 +56,13 @@ pub trait GaProblem: Sync {
         let _ = x;
     }
 
+    /// A fresh random value for chromosome `c`, used by the "reset" half of mutations (a
+    /// jump out of the current basin). `None` (the default) means Gaussian mutation only.
+    fn random_chromosome(&self, c: usize, rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
+        let _ = (c, rng);
+        None
+    }
+
     /// The standard deviation of a mutation of chromosome `c` (default 1).
     fn mutation_scale(&self, c: usize) -> f64 {
         let _ = c;

@@ -1,0 +1,639 @@
+//! `handsynth solve -S ga`: the hybrid genetic algorithm (thesis §5.3.2-5.4, App. B, D.1.2).
+//!
+//! The thesis's two solvers give some short options different meanings (`-t` is the LM
+//! tolerance but the GA's threading switch, `-i` the LM's initial model but the GA's inverse
+//! fitness, `-N` and `-m` noise options of the LM but the GA's MINPACK and mutation
+//! switches). `handsynth solve` therefore reads its command line with the LM's options
+//! unless `-S ga` is given, in which case it is read with [`Args`] below (see `main.rs`).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use clap::Parser;
+use handsynth_kinematics::{io, nominal_hand, Task, TreeModel, Truth};
+use handsynth_synth::ga::{
+    run, FitnessMode, GaOptions, GaOutcome, GaState, MechanismGa, RandomBox, Variant,
+};
+use handsynth_synth::init::initialise;
+use handsynth_synth::quality::axis_errors;
+use handsynth_synth::{check_frames, fitted_model, LmOptions, Prior, Problem};
+use serde::Serialize;
+
+/// `handsynth solve -S ga`: find exact solutions of the design equations by a hybrid GA.
+#[derive(Parser, Debug)]
+#[command(
+    name = "handsynth solve -S ga",
+    about = "Global search for every mechanism that moves like the data (hybrid GA)",
+    long_about = "Searches for exact solutions of the design equations (thesis eq. 4.29) with \
+the hybrid genetic algorithm of thesis §5.3.3 and App. B: individuals are real vectors (each \
+joint axis as a direction and a point, each joint's angles across the frames), bred by \
+fitness-proportional selection, gene-swap crossover, mutation and elitism (or differential \
+evolution with -E), on one or more islands, each individual moved to its local minimum by \
+Levenberg-Marquardt before it is ranked (-N, on by default here; --pure turns it off).\n\n\
+Without an anatomical start (--init random, the default) the search finds mechanisms that \
+move exactly like the data but need not look like a hand (thesis Fig. 5.2); --init nominal or \
+--init FILE seeds part of the population from that model and pulls the local search toward \
+it with a prior (--prior) relaxed to zero, which picks the anatomical solution.\n\n\
+For a given --seed the result is identical whatever the number of threads. The whole state is \
+checkpointed atomically (every --checkpoint-every generations, every minute, at the end and on \
+Ctrl-C); --resume continues a run from its checkpoint exactly as if it had not stopped.\n\n\
+OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (the best solution), \
+summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
+Fig. 5.1), checkpoint.json and solutions/ (the --solutions K best distinct exact solutions, \
+JSON and URDF, with their distance from the nominal hand).",
+    after_help = "EXAMPLES:\n    \
+handsynth gen-data --subject --poses 27 -o task.json\n    \
+handsynth solve -S ga task.json -o ga_out -T 10m --seed 3 --solutions 5\n    \
+handsynth solve -S ga task.json -o ga_out --resume\n    \
+handsynth solve -S ga -f index,middle task.json -o im --keep-going -g 50\n\n\
+EXIT STATUS:\n    0 finished (target reached or a limit hit), 1 bad data or failure, 2 bad command line."
+)]
+pub struct Args {
+    /// A handsynth.task/1 JSON file or a thesis-format folder.
+    #[arg(value_name = "DATA")]
+    pub data: PathBuf,
+    /// Output folder.
+    #[arg(short = 'o', long = "output")]
+    pub out: PathBuf,
+    /// Solver; must be `ga` here.
+    #[arg(short = 'S', long = "solver")]
+    pub solver: String,
+    /// Fingers to solve (comma separated; default: those in DATA).
+    #[arg(short = 'f', long = "finger", value_delimiter = ',')]
+    pub finger: Vec<String>,
+    /// Common degrees of freedom (checked against the model).
+    #[arg(short = 'c', long = "common")]
+    pub common: Option<usize>,
+    /// Accepted for compatibility with the thesis's solver; stages are an LM option.
+    #[arg(short = 's', long = "step")]
+    pub step: Option<String>,
+    /// Threading (thesis `-t`); threading is always on here, see --threads.
+    #[arg(short = 't', long = "threaded")]
+    pub threaded: bool,
+    /// Threads for the evaluation (default: all cores). The result does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Move every individual to its local minimum with LM before ranking (thesis `-N`; the
+    /// default here).
+    #[arg(short = 'N', long = "minpack")]
+    pub minpack: bool,
+    /// Pure GA: no local search (turns -N off).
+    #[arg(long, conflicts_with = "minpack")]
+    pub pure: bool,
+    /// LM iterations per individual and generation.
+    #[arg(long, default_value_t = 60)]
+    pub local_iterations: usize,
+    /// Inverse fitness 1/error (thesis `-i`; the default here).
+    #[arg(short = 'i', long = "inverse")]
+    pub inverse: bool,
+    /// Linear fitness (worst error − error) instead of the inverse.
+    #[arg(long, conflicts_with = "inverse")]
+    pub linear: bool,
+    /// Differential evolution instead of the GA's crossover and mutation (thesis `-E`).
+    #[arg(short = 'E', long = "differential")]
+    pub differential: bool,
+    /// Population per island (thesis `-p`; its default was 1000 for a GA whose local search
+    /// took seconds; with the hybrid and this LM a small population is faster).
+    #[arg(short = 'p', long = "popsize", default_value_t = 20)]
+    pub popsize: usize,
+    /// Crossover rate (thesis `-C`, Table B.1); with -E the crossover probability CR.
+    #[arg(short = 'C', long = "crossover", default_value_t = 0.1)]
+    pub crossover: f64,
+    /// Mutation rate (thesis `-m`, Table B.1); with -E the differential weight F.
+    #[arg(short = 'm', long = "mutation", default_value_t = 0.5)]
+    pub mutation: f64,
+    /// Migration rate between islands (thesis `-M`).
+    #[arg(short = 'M', long = "migration", default_value_t = 0.01)]
+    pub migration: f64,
+    /// Number of islands (thesis `-A`).
+    #[arg(short = 'A', long = "archipelago", default_value_t = 1)]
+    pub archipelago: usize,
+    /// Generation limit (thesis `-g`).
+    #[arg(short = 'g', long = "generations", default_value_t = 1000)]
+    pub generations: u64,
+    /// Fitness target (thesis `-F`; a solution has fitness above it).
+    #[arg(short = 'F', long = "fitness", default_value_t = 1e12)]
+    pub fitness: f64,
+    /// Time limit: hours as the thesis's `-T` (e.g. `0.5`), or with a unit: `90s`, `10m`, `2h`.
+    #[arg(short = 'T', long = "time-limit", value_parser = parse_duration)]
+    pub time_limit: Option<Duration>,
+    /// Eliteness: fraction copied unchanged (Table B.1).
+    #[arg(long, default_value_t = 0.05)]
+    pub elite: f64,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Starting point: `random` (no anatomical knowledge: axes and angles drawn in a box
+    /// around the data), `nominal` (the built-in hand), or a model file (JSON or URDF).
+    #[arg(long, default_value = "random")]
+    pub init: String,
+    /// Prior weight toward the --init model in the local search (relaxed to zero within each
+    /// polish); 0 disables it. Only with --init nominal or FILE.
+    #[arg(long, default_value_t = 1.0)]
+    pub prior: f64,
+    /// Checkpoint file (default OUT/checkpoint.json).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Checkpoint every this many generations.
+    #[arg(long, default_value_t = 5)]
+    pub checkpoint_every: u64,
+    /// Continue the run saved in the checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Write the K best distinct exact solutions to OUT/solutions/.
+    #[arg(long, default_value_t = 5)]
+    pub solutions: usize,
+    /// Keep searching after the target is reached (to collect distinct solutions) until a
+    /// limit.
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Two exact solutions whose axes differ by less than this (mm, directions weighed by
+    /// --rot-scale) are the same solution.
+    #[arg(long, default_value_t = 1e-3)]
+    pub distinct_tol: f64,
+    /// mm per rad weighing rotation against position residuals.
+    #[arg(long, default_value_t = 50.0)]
+    pub rot_scale: f64,
+    /// A model file with the true hand, to report errors against.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+/// `90s`, `10m`, `2h`, or a bare number of hours (the thesis's `-T`).
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let s = s.trim();
+    let (num, mult) = match s.chars().last() {
+        Some('s') => (&s[..s.len() - 1], 1.0),
+        Some('m') => (&s[..s.len() - 1], 60.0),
+        Some('h') => (&s[..s.len() - 1], 3600.0),
+        _ => (s, 3600.0),
+    };
+    let v: f64 = num.trim().parse().map_err(|_| {
+        format!("`{s}`: expected hours (0.5) or a number with s, m or h (90s, 10m, 2h)")
+    })?;
+    if !(v >= 0.0 && v.is_finite()) {
+        return Err(format!(
+            "`{s}`: the time limit must be a non-negative number"
+        ));
+    }
+    Ok(Duration::from_secs_f64(v * mult))
+}
+
+/// True when a `solve` command line selects the GA (`-S ga`, `-Sga`, `--solver ga`,
+/// `--solver=ga`).
+pub fn selects_ga(args: &[String]) -> bool {
+    args.windows(2)
+        .any(|w| (w[0] == "-S" || w[0] == "--solver") && w[1] == "ga")
+        || args.iter().any(|a| a == "-Sga" || a == "--solver=ga")
+}
+
+#[derive(Serialize)]
+struct SolutionReport {
+    rank: usize,
+    error: f64,
+    fitness: f64,
+    found_at_generation: u64,
+    hits: u64,
+    /// RMS over axes of the direction difference from the nominal hand, deg.
+    nominal_direction_rms_deg: f64,
+    /// RMS over axes of the position difference from the nominal hand near its joints, mm.
+    nominal_position_rms_mm: f64,
+    /// Max axis errors against the truth, when known.
+    truth_max_direction_rad: Option<f64>,
+    truth_max_position_mm: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    data: String,
+    frames: usize,
+    branches: Vec<String>,
+    termination: handsynth_synth::ga::GaTermination,
+    generations: u64,
+    seconds: f64,
+    best_error: f64,
+    best_fitness: f64,
+    target_fitness: f64,
+    distinct_solutions: usize,
+    options: GaOptions,
+    solutions: Vec<SolutionReport>,
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn select_fingers(task: Task, fingers: &[String]) -> anyhow::Result<Task> {
+    if fingers.is_empty() {
+        return Ok(task);
+    }
+    let mut idx = Vec::new();
+    for f in fingers {
+        let k = task.branches.iter().position(|b| b == f).with_context(|| {
+            format!("-f {f}: DATA has the fingers {}", task.branches.join(", "))
+        })?;
+        idx.push(k);
+    }
+    Ok(Task {
+        branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
+        poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
+        truth: None,
+        ..task
+    })
+}
+
+/// Truth axes at frame 1's configuration (from --truth or the task's embedded truth).
+fn truth_axes(
+    a: &Args,
+    task: &Task,
+    original: &Task,
+) -> anyhow::Result<Option<Vec<handsynth_dualquat::Line>>> {
+    let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
+    if let Some(p) = &a.truth {
+        let m = io::read_model(p).with_context(|| format!("invalid truth {}", p.display()))?;
+        let m = m
+            .select_branches(&names)
+            .with_context(|| format!("truth {} lacks fingers of DATA", p.display()))?;
+        return Ok(Some(m.axes()));
+    }
+    let Some(t) = &original.truth else {
+        return Ok(None);
+    };
+    let Ok(m) = t.model.select_branches(&names) else {
+        return Ok(None);
+    };
+    let all = t.model.qualified_joint_names();
+    let q: Vec<f64> = m
+        .qualified_joint_names()
+        .iter()
+        .map(|n| {
+            all.iter()
+                .position(|x| x == n)
+                .map_or(0.0, |i| t.angles[0][i])
+        })
+        .collect();
+    Ok(Some(handsynth_kinematics::axes_at(&m, &q)))
+}
+
+/// Runs `handsynth solve -S ga` on the process's command line (`argv[1] == "solve"`).
+pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
+    let a = match Args::try_parse_from(argv) {
+        Ok(a) => a,
+        Err(e) => e.exit(),
+    };
+    if a.solver != "ga" {
+        bail!("-S {}: expected ga", a.solver);
+    }
+    let original = io::read_task(&a.data)
+        .with_context(|| format!("invalid task data in {}", a.data.display()))?;
+    let task = select_fingers(original.clone(), &a.finger)?;
+    let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
+    let anatomical: Option<TreeModel> = match a.init.as_str() {
+        "random" => None,
+        "nominal" => Some(nominal_hand()),
+        p => Some(
+            io::read_model(Path::new(p)).with_context(|| format!("invalid --init model {p}"))?,
+        ),
+    };
+    let topology = anatomical.clone().unwrap_or_else(nominal_hand);
+    if let Some(c) = a.common {
+        if c != topology.common.len() {
+            bail!(
+                "-c {c}: the model has {} common joints",
+                topology.common.len()
+            );
+        }
+    }
+    let topology = topology
+        .select_branches(&names)
+        .with_context(|| format!("the model lacks fingers of {}", a.data.display()))?;
+    let problem = Problem::new(&topology, &task, a.rot_scale).with_context(|| {
+        format!(
+            "cannot set up the design equations for {}",
+            a.data.display()
+        )
+    })?;
+    check_frames(&problem).with_context(|| format!("{} has too few frames", a.data.display()))?;
+    // The nominal (or --init) model moved onto the data: the reference for the
+    // anthropomorphism score, the seeds and the prior.
+    let reference = initialise(anatomical.as_ref().unwrap_or(&topology), &task, a.rot_scale)
+        .with_context(|| format!("cannot place the reference model on {}", a.data.display()))?;
+    let prior = (anatomical.is_some() && a.prior > 0.0).then(|| Prior {
+        axes: reference.state.axes.clone(),
+        weight: a.prior,
+    });
+    let mut ga = MechanismGa::new(
+        &problem,
+        prior.as_ref(),
+        LmOptions::default(),
+        RandomBox::around(&problem),
+    );
+    if anatomical.is_some() {
+        ga = ga
+            .with_seeds(vec![reference.state.clone()], 0.5, 0.02)
+            .with_prior_schedule(vec![a.prior, a.prior * 1e-2, 0.0]);
+    }
+    let opts = GaOptions {
+        population: a.popsize,
+        generations: a.generations,
+        elite_fraction: a.elite,
+        crossover_rate: a.crossover,
+        mutation_rate: a.mutation,
+        fitness: if a.linear {
+            FitnessMode::Linear
+        } else {
+            FitnessMode::Inverse
+        },
+        target_fitness: a.fitness,
+        stop_at_target: !a.keep_going,
+        local_search: !a.pure,
+        local_iterations: a.local_iterations,
+        variant: if a.differential {
+            Variant::Differential
+        } else {
+            Variant::Genetic
+        },
+        islands: a.archipelago,
+        migration_rate: a.migration,
+        time_limit: a.time_limit,
+        seed: a.seed,
+        checkpoint_every_generations: a.checkpoint_every,
+        checkpoint_every: Some(Duration::from_secs(60)),
+        archive_tolerance: a.distinct_tol,
+        ..GaOptions::default()
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
+    let ck = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| a.out.join("checkpoint.json"));
+    let resume = if a.resume {
+        Some(GaState::load(&ck).with_context(|| format!("cannot resume from {}", ck.display()))?)
+    } else {
+        None
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let threads = a.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the thread pool")?;
+    let start = Instant::now();
+    let bar = indicatif::ProgressBar::new(opts.generations);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    let outcome: GaOutcome = pool
+        .install(|| {
+            run(&ga, &opts, resume, Some(&ck), &stop, &mut |s| {
+                bar.set_position(s.generation);
+                bar.set_message(format!(
+                    "best fitness {:.3e}, {} distinct solution(s)",
+                    s.best_fitness, s.archived
+                ));
+                true
+            })
+        })
+        .with_context(|| format!("the GA failed on {}", a.data.display()))?;
+    bar.finish_and_clear();
+    write_outputs(
+        &a, &task, &original, &problem, &ga, &reference, &outcome, start,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    a: &Args,
+    task: &Task,
+    original: &Task,
+    problem: &Problem,
+    ga: &MechanismGa<'_>,
+    reference: &handsynth_synth::Initial,
+    outcome: &GaOutcome,
+    start: Instant,
+) -> anyhow::Result<()> {
+    let st = &outcome.state;
+    let best = ga.decode(&st.best.x);
+    let model = fitted_model(problem, &best, reference);
+    write_atomic(
+        &a.out.join("model.json"),
+        io::model_to_json(&model).as_bytes(),
+    )?;
+    match io::urdf::model_to_urdf(&model) {
+        Ok(u) => write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
+        Err(e) => eprintln!("warning: no model.urdf: {e}"),
+    }
+    let mut angles = vec![vec![0.0; problem.n_joints()]];
+    angles.extend(best.angles.iter().cloned());
+    let fitted = Task {
+        truth: Some(Truth {
+            model: model.clone(),
+            angles,
+        }),
+        ..task.clone()
+    };
+    io::thesis::write_thesis_dir(&a.out, &fitted)
+        .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    // Fitness history (thesis Fig. 5.1).
+    let mut csv =
+        String::from("generation,best_fitness,mean_fitness,best_error,archived,seconds\n");
+    for h in &st.history {
+        let _ = writeln!(
+            csv,
+            "{},{:e},{:e},{:e},{},{:.3}",
+            h.generation, h.best_fitness, h.mean_fitness, h.best_error, h.archived, h.elapsed_secs
+        );
+    }
+    write_atomic(&a.out.join("fitness.csv"), csv.as_bytes())?;
+    if let Err(e) = plot_fitness(&a.out.join("fitness.png"), st) {
+        eprintln!("warning: no fitness.png: {e}");
+    }
+    // Distinct solutions, best first.
+    let truth = truth_axes(a, task, original)?;
+    let names = problem.model.qualified_joint_names();
+    let nominal_lines = reference.state.lines();
+    let nominal_points: Vec<_> = reference.state.axes.iter().map(|x| x.point).collect();
+    let mut sols: Vec<_> = st.archive.solutions.iter().collect();
+    sols.sort_by(|x, y| x.individual.error.total_cmp(&y.individual.error));
+    let sol_dir = a.out.join("solutions");
+    std::fs::create_dir_all(&sol_dir)
+        .with_context(|| format!("cannot create folder {}", sol_dir.display()))?;
+    let mut reports = Vec::new();
+    for (i, s) in sols.iter().enumerate() {
+        let stt = ga.decode(&s.individual.x);
+        let lines = stt.lines();
+        let points: Vec<_> = stt.axes.iter().map(|x| x.point).collect();
+        let e_nom = axis_errors(&names, &nominal_lines, &nominal_points, &lines);
+        let rms = |f: &dyn Fn(&handsynth_synth::quality::AxisError) -> f64| {
+            (e_nom.iter().map(|e| f(e).powi(2)).sum::<f64>() / e_nom.len().max(1) as f64).sqrt()
+        };
+        let te = truth
+            .as_ref()
+            .map(|t| axis_errors(&names, &lines, &points, t));
+        reports.push(SolutionReport {
+            rank: i + 1,
+            error: s.individual.error,
+            fitness: s.individual.inverse_fitness(),
+            found_at_generation: s.found_at,
+            hits: s.hits,
+            nominal_direction_rms_deg: rms(&|e| e.direction).to_degrees(),
+            nominal_position_rms_mm: rms(&|e| e.position),
+            truth_max_direction_rad: te
+                .as_ref()
+                .map(|e| e.iter().map(|x| x.direction).fold(0.0, f64::max)),
+            truth_max_position_mm: te
+                .as_ref()
+                .map(|e| e.iter().map(|x| x.position).fold(0.0, f64::max)),
+        });
+        if i < a.solutions {
+            let m = fitted_model(problem, &stt, reference);
+            let stem = sol_dir.join(format!("solution_{:02}", i + 1));
+            write_atomic(
+                &stem.with_extension("json"),
+                io::model_to_json(&m).as_bytes(),
+            )?;
+            if let Ok(u) = io::urdf::model_to_urdf(&m) {
+                write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
+            }
+        }
+    }
+    let summary = Summary {
+        data: a.data.display().to_string(),
+        frames: task.n_frames(),
+        branches: task.branches.clone(),
+        termination: outcome.termination,
+        generations: st.generation,
+        seconds: st.elapsed_secs,
+        best_error: st.best.error,
+        best_fitness: st.best.inverse_fitness(),
+        target_fitness: st.options.target_fitness,
+        distinct_solutions: st.archive.len(),
+        options: st.options.clone(),
+        solutions: reports,
+    };
+    write_atomic(
+        &a.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} frames, fingers {}; {:?} after {} generations in {:.1} s (this call {:.1} s); best fitness {:.3e} (target {:.1e})",
+        a.data.display(),
+        task.n_frames(),
+        task.branches.join(","),
+        outcome.termination,
+        st.generation,
+        st.elapsed_secs,
+        start.elapsed().as_secs_f64(),
+        st.best.inverse_fitness(),
+        st.options.target_fitness
+    );
+    let _ = writeln!(s, "{} distinct exact solution(s)", st.archive.len());
+    for r in summary.solutions.iter().take(a.solutions.max(1)) {
+        let _ = write!(
+            s,
+            "  #{}: error {:.2e}; from the nominal hand {:.1} deg / {:.1} mm RMS",
+            r.rank, r.error, r.nominal_direction_rms_deg, r.nominal_position_rms_mm
+        );
+        if let (Some(d), Some(p)) = (r.truth_max_direction_rad, r.truth_max_position_mm) {
+            let _ = write!(s, "; from the truth max {d:.2e} rad / {p:.2e} mm");
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "wrote {}", a.out.display());
+    super::write_output(None, &s)
+}
+
+fn plot_fitness(path: &Path, st: &GaState) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let pts = |f: &dyn Fn(&handsynth_synth::ga::GenerationStats) -> f64| -> Vec<(f64, f64)> {
+        st.history
+            .iter()
+            .map(|h| (h.generation as f64, f(h).max(1e-300).log10().min(300.0)))
+            .collect()
+    };
+    let best = pts(&|h| h.best_fitness);
+    let mean = pts(&|h| h.mean_fitness);
+    let gmax = (st.generation as f64).max(1.0);
+    let all = best.iter().chain(&mean).map(|p| p.1);
+    let lo = all.clone().fold(f64::INFINITY, f64::min);
+    let hi = all.fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else {
+        (-1.0, 13.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Hybrid GA convergence", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..gmax, lo..hi.max(12.5))?;
+    chart
+        .configure_mesh()
+        .x_desc("generation")
+        .y_desc("log10 fitness")
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(best, &BLUE))?
+        .label("best")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .draw_series(LineSeries::new(mean, &RED))?
+        .label("mean")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    let target = st.options.target_fitness.log10();
+    chart.draw_series(LineSeries::new(
+        vec![(0.0, target), (gmax, target)],
+        BLACK.mix(0.4),
+    ))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations() {
+        assert_eq!(parse_duration("90s").ok(), Some(Duration::from_secs(90)));
+        assert_eq!(parse_duration("10m").ok(), Some(Duration::from_secs(600)));
+        assert_eq!(parse_duration("0.5").ok(), Some(Duration::from_secs(1800)));
+        assert_eq!(parse_duration("2h").ok(), Some(Duration::from_secs(7200)));
+        assert!(parse_duration("soon").is_err());
+        assert!(parse_duration("-1").is_err());
+    }
+
+    #[test]
+    fn detects_ga() {
+        let v = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
+        assert!(selects_ga(&v("solve -S ga x -o y")));
+        assert!(selects_ga(&v("solve --solver=ga x -o y")));
+        assert!(selects_ga(&v("solve -Sga x")));
+        assert!(!selects_ga(&v("solve -S lm x -o y")));
+        assert!(!selects_ga(&v("solve x -o ga")));
+    }
+}
