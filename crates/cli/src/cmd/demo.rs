@@ -300,7 +300,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     // the fingers on its first frame with enough markers).
     let f0 = truth_poses
         .iter()
-        .position(|ps| ps.iter().all(|p| visible(p)))
+        .position(|ps| ps.iter().all(&visible))
         .context("no frame shows all five nails: try another --seed or a smaller --range")?;
     let angles: Vec<Vec<f64>> = angles[f0..].to_vec();
     let truth_poses: Vec<Vec<DualQuat>> = truth_poses[f0..].to_vec();
@@ -344,7 +344,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         }
     }
     // Track with the camera the user believes in.
-    let mut told = camera.clone();
+    let mut told = camera;
     if let Some(f) = a.assumed_focal {
         if !(f > 0.0 && f.is_finite()) {
             bail!("--assumed-focal {f} must be positive");
@@ -377,12 +377,12 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         }
         labels
     };
-    let mut tracker = Tracker::new(told.clone(), a.marker_mm, TrackOptions::default())?;
+    let mut tracker = Tracker::new(told, a.marker_mm, TrackOptions::default())?;
     let mut obs: Vec<FrameObservation> = Vec::with_capacity(images.len());
     for (f, img) in images.iter().enumerate() {
         if !tracker.is_initialised() {
-            tracker = Tracker::new(told.clone(), a.marker_mm, TrackOptions::default())?
-                .with_labels(labels_at(f));
+            tracker =
+                Tracker::new(told, a.marker_mm, TrackOptions::default())?.with_labels(labels_at(f));
         }
         obs.push(
             tracker
@@ -681,7 +681,7 @@ fn plot_axes(path: &Path, axes: &[AxisRow]) -> anyhow::Result<()> {
             Box::new(|r: &AxisRow| (r.position, r.position_std)),
         ),
     ] {
-        let vals: Vec<(f64, Option<f64>)> = axes.iter().map(|r| get(r)).collect();
+        let vals: Vec<(f64, Option<f64>)> = axes.iter().map(&get).collect();
         let hi = vals
             .iter()
             .flat_map(|(e, s)| [*e, s.unwrap_or(0.0)])
