@@ -73,7 +73,7 @@ def main() -> int:
     ok = sol.rms_position <= tol and dirs.max() <= AXIS_DIR_TOL and poss.max() <= AXIS_POS_TOL
     print(f"within tolerance (rms <= {tol:g} mm, axes <= {AXIS_DIR_TOL:g} rad / "
           f"{AXIS_POS_TOL:g} mm): {'yes' if ok else 'NO'}")
-    return 0 if ok else 1
+    return 0 if ok else 3  # 3: ran, but outside tolerance (an exception exits 1)
 
 
 if __name__ == "__main__":

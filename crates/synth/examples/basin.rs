@@ -1,5 +1,6 @@
 //! How far from the truth does the solver still recover it?
 //! `basin M SUBJECTS TILT_DEG OFFSET_MM`
+#![allow(clippy::unwrap_used)] // tests and examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]
 mod support;
 
@@ -13,7 +14,12 @@ fn main() {
     let off: f64 = a[4].parse().unwrap();
     let mut opts = SolveOptions::default();
     if let Ok(s) = std::env::var("STEPS") {
-        opts.stages = s.split(';').map(|x| handsynth_synth::Stage { branches: x.split(',').map(String::from).collect() }).collect();
+        opts.stages = s
+            .split(';')
+            .map(|x| handsynth_synth::Stage {
+                branches: x.split(',').map(String::from).collect(),
+            })
+            .collect();
     }
     if let Ok(s) = std::env::var("PRIOR") {
         opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();

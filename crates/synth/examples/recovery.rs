@@ -1,5 +1,6 @@
 //! Must-show 1: recovery of random generic subjects from the nominal hand.
 //! `cargo run --release -p handsynth-synth --example recovery -- [M] [SUBJECTS] [camera]`
+#![allow(clippy::unwrap_used)] // tests and examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]
 mod support;
 
@@ -13,7 +14,12 @@ fn main() {
     let camera = args.iter().any(|a| a == "camera");
     let mut opts = SolveOptions::default();
     if let Ok(s) = std::env::var("STEPS") {
-        opts.stages = s.split(';').map(|x| handsynth_synth::Stage { branches: x.split(',').map(String::from).collect() }).collect();
+        opts.stages = s
+            .split(';')
+            .map(|x| handsynth_synth::Stage {
+                branches: x.split(',').map(String::from).collect(),
+            })
+            .collect();
     }
     if let Ok(s) = std::env::var("PRIOR") {
         opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();

@@ -1,5 +1,6 @@
 //! The analytic Jacobian against central finite differences, and the Schur step against the
 //! dense one.
+#![allow(clippy::unwrap_used)] // tests and examples may panic on a broken invariant
 mod support;
 
 use handsynth_kinematics::nominal_hand;

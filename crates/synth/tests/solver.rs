@@ -1,4 +1,5 @@
 //! Solver behaviour: Schur = dense, manifold constraints, under-determined data, identifiability.
+#![allow(clippy::unwrap_used)] // tests and examples may panic on a broken invariant
 mod support;
 
 use handsynth_kinematics::nominal_hand;

@@ -126,13 +126,19 @@ pub struct Incoming {
 /// Where asynchronous loads deliver their documents; drained every frame.
 pub type Inbox = Arc<Mutex<Vec<Incoming>>>;
 
+/// One visible layer as projected: name, colour, and the projected anchors (label, position).
+pub type ProjectedLayer = (String, Color32, Vec<(String, Pos2)>);
+
+/// A callback run after every frame drawn (tests use it to read the app's state).
+type FrameHook = Box<dyn FnMut(&ViewerApp)>;
+
 /// Where each layer's anchors landed on screen in the last frame drawn.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Projection {
     /// The 3D view's rectangle (egui points).
     pub view: Option<Rect>,
     /// Per visible layer: name, colour, and the projected anchors (label, position).
-    pub layers: Vec<(String, Color32, Vec<(String, Pos2)>)>,
+    pub layers: Vec<ProjectedLayer>,
 }
 
 /// The viewer.
@@ -153,7 +159,7 @@ pub struct ViewerApp {
     fit_pending: bool,
     #[cfg_attr(target_arch = "wasm32", allow(dead_code))] // the path field is native only
     path_field: String,
-    on_frame: Option<Box<dyn FnMut(&ViewerApp)>>,
+    on_frame: Option<FrameHook>,
 }
 
 impl ViewerApp {

@@ -169,6 +169,7 @@ impl Scene {
                 &mut scene,
             );
         }
+        #[allow(clippy::needless_range_loop)] // k indexes the model's branches and `nails` alike
         for k in 0..model.n_branches() {
             let off = model.branch_offset(k);
             for (j, i) in (off..off + model.branches[k].joints.len()).enumerate() {

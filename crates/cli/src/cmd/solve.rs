@@ -154,8 +154,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     }
-    let mut opts = SolveOptions::default();
-    opts.rot_scale = a.rot_scale;
+    let mut opts = SolveOptions {
+        rot_scale: a.rot_scale,
+        ..SolveOptions::default()
+    };
     if let Some(t) = a.tolerance {
         opts.lm.tolerance = t;
     }

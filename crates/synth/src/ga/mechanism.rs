@@ -289,7 +289,7 @@ impl GaProblem for MechanismGa<'_> {
         let r = self.r();
         let b = &self.bounds;
         Some(if c < 2 * r {
-            if c % 2 == 0 {
+            if c.is_multiple_of(2) {
                 let v: Vector3<f64> = loop {
                     let v = Vector3::new(
                         StandardNormal.sample(rng),
@@ -316,7 +316,7 @@ impl GaProblem for MechanismGa<'_> {
     fn mutation_scale(&self, c: usize) -> f64 {
         let r = self.r();
         if c < 2 * r {
-            if c % 2 == 0 {
+            if c.is_multiple_of(2) {
                 1.0 // direction, unit vector
             } else {
                 0.2 * self.bounds.half_extent // point, mm
