@@ -36,3 +36,34 @@ pub fn write_output(path: Option<&Path>, text: &str) -> anyhow::Result<()> {
         },
     }
 }
+
+/// Writes `bytes` to `path` atomically: to a temporary file beside it, then renamed over it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The task restricted to `fingers` (in that order; all of them when empty). The truth is
+/// dropped, as its model would no longer match; an unknown finger names the ones DATA has.
+pub fn select_fingers(
+    task: handsynth_kinematics::Task,
+    fingers: &[String],
+) -> anyhow::Result<handsynth_kinematics::Task> {
+    if fingers.is_empty() {
+        return Ok(task);
+    }
+    let mut idx = Vec::new();
+    for f in fingers {
+        let k = task.branches.iter().position(|b| b == f).with_context(|| {
+            format!("-f {f}: DATA has the fingers {}", task.branches.join(", "))
+        })?;
+        idx.push(k);
+    }
+    Ok(handsynth_kinematics::Task {
+        branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
+        poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
+        truth: None,
+        ..task
+    })
+}

@@ -111,12 +111,6 @@ struct Summary {
     frame_residuals_mm_rad: Vec<(f64, f64)>,
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp~");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
-}
-
 /// Runs the command.
 pub fn run(a: Args) -> anyhow::Result<()> {
     if a.solver != "lm" {
@@ -127,21 +121,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let mut task = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
-    if !a.finger.is_empty() {
-        let mut idx = Vec::new();
-        for f in &a.finger {
-            let k = task.branches.iter().position(|b| b == f).with_context(|| {
-                format!("-f {f}: DATA has the fingers {}", task.branches.join(", "))
-            })?;
-            idx.push(k);
-        }
-        task = Task {
-            branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
-            poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
-            truth: None,
-            ..task
-        };
-    }
+    task = super::select_fingers(task, &a.finger)?;
     let init = match &a.init {
         Some(p) => io::read_model(p).with_context(|| format!("invalid model {}", p.display()))?,
         None => nominal_hand(),
@@ -302,16 +282,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         axes,
         frame_residuals_mm_rad: sol.problem.frame_residuals(&sol.state),
     };
-    write_atomic(
+    super::write_atomic(
         &a.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    write_atomic(
+    super::write_atomic(
         &a.out.join("model.json"),
         io::model_to_json(&sol.model).as_bytes(),
     )?;
     match io::urdf::model_to_urdf(&sol.model) {
-        Ok(u) => write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
+        Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
     let fitted = Task {
@@ -323,7 +303,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     io::thesis::write_thesis_dir(&a.out, &fitted)
         .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
-    write_atomic(&a.out.join("convergence.csv"), log.as_bytes())?;
+    super::write_atomic(&a.out.join("convergence.csv"), log.as_bytes())?;
     if let Err(e) = plot(&a.out.join("convergence.png"), &curve) {
         eprintln!("warning: no convergence.png: {e}");
     }

@@ -223,31 +223,6 @@ struct Summary {
     solutions: Vec<SolutionReport>,
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp~");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
-}
-
-fn select_fingers(task: Task, fingers: &[String]) -> anyhow::Result<Task> {
-    if fingers.is_empty() {
-        return Ok(task);
-    }
-    let mut idx = Vec::new();
-    for f in fingers {
-        let k = task.branches.iter().position(|b| b == f).with_context(|| {
-            format!("-f {f}: DATA has the fingers {}", task.branches.join(", "))
-        })?;
-        idx.push(k);
-    }
-    Ok(Task {
-        branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
-        poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
-        truth: None,
-        ..task
-    })
-}
-
 /// Truth axes at frame 1's configuration (from --truth or the task's embedded truth).
 fn truth_axes(
     a: &Args,
@@ -292,7 +267,7 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
     }
     let original = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
-    let task = select_fingers(original.clone(), &a.finger)?;
+    let task = super::select_fingers(original.clone(), &a.finger)?;
     let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
     let anatomical: Option<TreeModel> = match a.init.as_str() {
         "random" => None,
@@ -429,12 +404,12 @@ fn write_outputs(
     let st = &outcome.state;
     let best = ga.decode(&st.best.x);
     let model = fitted_model(problem, &best, reference);
-    write_atomic(
+    super::write_atomic(
         &a.out.join("model.json"),
         io::model_to_json(&model).as_bytes(),
     )?;
     match io::urdf::model_to_urdf(&model) {
-        Ok(u) => write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
+        Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
     let mut angles = vec![vec![0.0; problem.n_joints()]];
@@ -458,7 +433,7 @@ fn write_outputs(
             h.generation, h.best_fitness, h.mean_fitness, h.best_error, h.archived, h.elapsed_secs
         );
     }
-    write_atomic(&a.out.join("fitness.csv"), csv.as_bytes())?;
+    super::write_atomic(&a.out.join("fitness.csv"), csv.as_bytes())?;
     if let Err(e) = plot_fitness(&a.out.join("fitness.png"), st) {
         eprintln!("warning: no fitness.png: {e}");
     }
@@ -502,12 +477,12 @@ fn write_outputs(
         if i < a.solutions {
             let m = fitted_model(problem, &stt, reference);
             let stem = sol_dir.join(format!("solution_{:02}", i + 1));
-            write_atomic(
+            super::write_atomic(
                 &stem.with_extension("json"),
                 io::model_to_json(&m).as_bytes(),
             )?;
             if let Ok(u) = io::urdf::model_to_urdf(&m) {
-                write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
+                super::write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
             }
         }
     }
@@ -525,7 +500,7 @@ fn write_outputs(
         options: st.options.clone(),
         solutions: reports,
     };
-    write_atomic(
+    super::write_atomic(
         &a.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
