@@ -9,36 +9,22 @@ use super::{DetectorOptions, Quad};
 use crate::{Camera, GrayImage};
 
 /// Adaptive threshold: `true` where a pixel is darker than the mean of its
-/// `(2 half + 1)²` window (clipped at the image border) by more than `offset`. Separable
-/// sliding sums, O(1) per pixel.
+/// `(2 half + 1)²` window (clipped at the image border) by more than `offset`. Sliding
+/// column sums updated row by row, then a sliding sum along each row: O(1) per pixel and
+/// one row buffer (no full-size intermediate image).
 pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> Vec<bool> {
     let (w, h) = (img.width(), img.height());
     let data = img.data();
-    // Horizontal window sums, row by row.
-    let mut hsum = vec![0.0f32; w * h];
-    for y in 0..h {
-        let row = &data[y * w..(y + 1) * w];
-        let out = &mut hsum[y * w..(y + 1) * w];
-        let mut acc = 0.0f32;
-        for v in row.iter().take(half.min(w)) {
-            acc += v;
-        }
-        for x in 0..w {
-            if x + half < w {
-                acc += row[x + half];
-            }
-            if x > half {
-                acc -= row[x - half - 1];
-            }
-            out[x] = acc;
-        }
+    let mut mask = vec![false; w * h];
+    if w == 0 || h == 0 {
+        return mask;
     }
     let xcount: Vec<f32> = (0..w)
         .map(|x| ((x + half + 1).min(w) - x.saturating_sub(half)) as f32)
         .collect();
-    let mut mask = vec![false; w * h];
+    // col[x] = sum of data[r][x] over the rows r of the current window.
     let mut col = vec![0.0f32; w];
-    for row in hsum.chunks_exact(w).take(half.min(h)) {
+    for row in data.chunks_exact(w).take(half.min(h)) {
         for (c, v) in col.iter_mut().zip(row) {
             *c += v;
         }
@@ -47,7 +33,7 @@ pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> V
         if y + half < h {
             for (c, v) in col
                 .iter_mut()
-                .zip(&hsum[(y + half) * w..(y + half + 1) * w])
+                .zip(&data[(y + half) * w..(y + half + 1) * w])
             {
                 *c += v;
             }
@@ -55,7 +41,7 @@ pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> V
         if y > half {
             for (c, v) in col
                 .iter_mut()
-                .zip(&hsum[(y - half - 1) * w..(y - half) * w])
+                .zip(&data[(y - half - 1) * w..(y - half) * w])
             {
                 *c -= v;
             }
@@ -63,8 +49,16 @@ pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> V
         let ycount = ((y + half + 1).min(h) - y.saturating_sub(half)) as f32;
         let row = &data[y * w..(y + 1) * w];
         let out = &mut mask[y * w..(y + 1) * w];
+        let mut acc: f32 = col[..half.min(w)].iter().sum();
         for x in 0..w {
-            out[x] = row[x] * xcount[x] * ycount < col[x] - offset * xcount[x] * ycount;
+            if x + half < w {
+                acc += col[x + half];
+            }
+            if x > half {
+                acc -= col[x - half - 1];
+            }
+            let n = xcount[x] * ycount;
+            out[x] = row[x] * n < acc - offset * n;
         }
     }
     mask
@@ -72,24 +66,41 @@ pub(crate) fn adaptive_dark_mask(img: &GrayImage, half: usize, offset: f32) -> V
 
 /// The image averaged over `f x f` blocks (the last partial blocks dropped).
 fn decimate(img: &GrayImage, f: usize) -> GrayImage {
-    let (w, h) = (img.width() / f, img.height() / f);
-    let mut out = GrayImage::filled(w, h, 0.0);
-    let inv = 1.0 / (f * f) as f32;
+    match f {
+        2 => decimate_by::<2>(img),
+        3 => decimate_by::<3>(img),
+        4 => decimate_by::<4>(img),
+        _ => img.clone(),
+    }
+}
+
+/// [`decimate`] with the block size known at compile time (the inner sums unrolled: a
+/// runtime-sized two-element loop took most of the detector's time).
+fn decimate_by<const F: usize>(img: &GrayImage) -> GrayImage {
+    let (w, h) = (img.width() / F, img.height() / F);
+    let inv = 1.0 / (F * F) as f32;
     let src = img.data();
     let sw = img.width();
-    for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for dy in 0..f {
-                let base = (y * f + dy) * sw + x * f;
-                for v in &src[base..base + f] {
-                    acc += v;
+    let mut out = vec![0.0f32; w * h];
+    if w > 0 {
+        for (y, orow) in out.chunks_exact_mut(w).enumerate() {
+            for dy in 0..F {
+                let start = (y * F + dy) * sw;
+                let srow = &src[start..start + w * F];
+                for (o, block) in orow.iter_mut().zip(srow.chunks_exact(F)) {
+                    let mut acc = 0.0;
+                    for v in &block[..F] {
+                        acc += v;
+                    }
+                    *o += acc;
                 }
             }
-            out.set(x, y, acc * inv);
+            for o in orow.iter_mut() {
+                *o *= inv;
+            }
         }
     }
-    out
+    GrayImage::from_vec(w, h, out).unwrap_or_else(|| GrayImage::filled(w, h, 0.0))
 }
 
 struct Component {
@@ -110,66 +121,109 @@ const DIRS: [(isize, isize); 8] = [
     (1, -1),
 ];
 
-/// 8-connected components of `mask` with their raster-first pixel and bounding box.
-fn components(mask: &[bool], w: usize, h: usize, labels: &mut Vec<u32>) -> Vec<Component> {
-    labels.clear();
-    labels.resize(w * h, 0);
-    let mut comps = Vec::new();
-    let mut stack = Vec::new();
+/// A horizontal run of set pixels `[x0, x1)` in row `y`.
+#[derive(Clone, Copy)]
+struct Run {
+    y: u32,
+    x0: u32,
+    x1: u32,
+}
+
+fn find_root(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[i as usize];
+        parent[i as usize] = parent[p as usize];
+        i = p;
+    }
+    i
+}
+
+/// 8-connected components of `mask` with their raster-first pixel and bounding box, in the
+/// order of their raster-first pixels. Labels runs rather than pixels (union-find over the
+/// runs of consecutive rows), so the cost is one pass over the mask plus one step per run.
+fn components(mask: &[bool], w: usize, h: usize) -> Vec<Component> {
+    let mut runs: Vec<Run> = Vec::new();
+    let mut parent: Vec<u32> = Vec::new();
+    let mut prev = 0..0; // runs of the previous row
     for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            if !mask[i] || labels[i] != 0 {
+        let row = &mask[y * w..(y + 1) * w];
+        let first = runs.len();
+        let mut x = 0;
+        while x < w {
+            if !row[x] {
+                x += 1;
                 continue;
             }
-            let id = comps.len() as u32 + 1;
-            let mut c = Component {
-                start: (x, y),
-                min: (x, y),
-                max: (x, y),
-                count: 0,
-            };
-            labels[i] = id;
-            stack.push(i);
-            while let Some(j) = stack.pop() {
-                let (px, py) = (j % w, j / w);
-                c.count += 1;
-                c.min = (c.min.0.min(px), c.min.1.min(py));
-                c.max = (c.max.0.max(px), c.max.1.max(py));
-                for (dx, dy) in DIRS {
-                    let (nx, ny) = (px as isize + dx, py as isize + dy);
-                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                        continue;
-                    }
-                    let k = ny as usize * w + nx as usize;
-                    if mask[k] && labels[k] == 0 {
-                        labels[k] = id;
-                        stack.push(k);
-                    }
-                }
+            let x0 = x;
+            while x < w && row[x] {
+                x += 1;
             }
-            comps.push(c);
+            runs.push(Run {
+                y: y as u32,
+                x0: x0 as u32,
+                x1: x as u32,
+            });
+            parent.push((runs.len() - 1) as u32);
         }
+        let cur = first..runs.len();
+        // 8-connectivity: runs touch when their x ranges, each grown by one, overlap.
+        let mut j = prev.start;
+        for i in cur.clone() {
+            let r = runs[i];
+            while j < prev.end && runs[j].x1 < r.x0 {
+                j += 1;
+            }
+            let mut k = j;
+            while k < prev.end && runs[k].x0 <= r.x1 {
+                let (a, b) = (
+                    find_root(&mut parent, i as u32),
+                    find_root(&mut parent, k as u32),
+                );
+                // The smaller index (the earlier run in raster order) stays the root.
+                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                parent[hi as usize] = lo;
+                k += 1;
+            }
+        }
+        prev = cur;
+    }
+    let mut comp_of = vec![u32::MAX; runs.len()];
+    let mut comps: Vec<Component> = Vec::new();
+    for i in 0..runs.len() {
+        let root = find_root(&mut parent, i as u32) as usize;
+        let r = runs[i];
+        let (y, x0, x1) = (r.y as usize, r.x0 as usize, r.x1 as usize - 1);
+        if comp_of[root] == u32::MAX {
+            // Roots are the first run of their component, so they come first.
+            comp_of[root] = comps.len() as u32;
+            comps.push(Component {
+                start: (x0, y),
+                min: (x0, y),
+                max: (x1, y),
+                count: 0,
+            });
+        }
+        let c = &mut comps[comp_of[root] as usize];
+        c.count += x1 + 1 - x0;
+        c.min = (c.min.0.min(x0), c.min.1.min(y));
+        c.max = (c.max.0.max(x1), c.max.1.max(y));
     }
     comps
 }
 
-/// Moore-neighbour tracing of the outer border of component `id` from its raster-first
-/// pixel; clockwise on screen. Stops on Jacob's criterion or after `limit` steps.
+/// Moore-neighbour tracing of the outer border of the component whose raster-first pixel is
+/// `start`; clockwise on screen. Stops on Jacob's criterion or after `limit` steps.
 fn trace_border(
-    labels: &[u32],
+    mask: &[bool],
     w: usize,
     h: usize,
-    id: u32,
     start: (usize, usize),
     limit: usize,
 ) -> Vec<Point2<f64>> {
+    // Every set 8-neighbour of a component's pixel belongs to that component, so the mask
+    // alone keeps the trace on it.
     let inside = |x: isize, y: isize| {
-        x >= 0
-            && y >= 0
-            && x < w as isize
-            && y < h as isize
-            && labels[y as usize * w + x as usize] == id
+        x >= 0 && y >= 0 && x < w as isize && y < h as isize && mask[y as usize * w + x as usize]
     };
     let s = (start.0 as isize, start.1 as isize);
     let mut out = vec![Point2::new(s.0 as f64, s.1 as f64)];
@@ -438,11 +492,10 @@ fn detect_explained(
     let scale = f as f64;
     let to_full = |p: Vector2<f64>| p * scale + Vector2::repeat(0.5 * (scale - 1.0));
     let mask = adaptive_dark_mask(work, half, o.threshold_offset);
-    let mut labels = Vec::new();
-    let comps = components(&mask, w, h, &mut labels);
+    let comps = components(&mask, w, h);
     let max_side = o.max_side_fraction * w.min(h) as f64;
     let mut out = Vec::new();
-    for (ci, comp) in comps.iter().enumerate() {
+    for comp in &comps {
         let bw = (comp.max.0 - comp.min.0 + 1) as f64;
         let bh = (comp.max.1 - comp.min.1 + 1) as f64;
         if bw.max(bh) * scale < o.min_side_px || bw.max(bh) * scale > max_side || comp.count < 8 {
@@ -462,14 +515,7 @@ fn detect_explained(
             reject("touches the image border");
             continue;
         }
-        let contour = trace_border(
-            &labels,
-            w,
-            h,
-            ci as u32 + 1,
-            comp.start,
-            4 * comp.count + 16,
-        );
+        let contour = trace_border(&mask, w, h, comp.start, 4 * comp.count + 16);
         let Some(idx) = fit_quad(&contour, o.max_side_deviation) else {
             reject("border is not a quadrilateral");
             continue;
@@ -518,4 +564,63 @@ fn detect_explained(
         });
     }
     out
+}
+
+#[cfg(test)]
+mod component_tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Pixel flood fill, the obvious reference for the run-based labelling.
+    type Comp = ((usize, usize), (usize, usize), usize);
+
+    fn flood(mask: &[bool], w: usize, h: usize) -> Vec<Comp> {
+        let mut seen = vec![false; w * h];
+        let mut out = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if !mask[y * w + x] || seen[y * w + x] {
+                    continue;
+                }
+                let (mut lo, mut hi, mut n) = ((x, y), (x, y), 0);
+                let mut stack = vec![(x, y)];
+                seen[y * w + x] = true;
+                while let Some((px, py)) = stack.pop() {
+                    n += 1;
+                    lo = (lo.0.min(px), lo.1.min(py));
+                    hi = (hi.0.max(px), hi.1.max(py));
+                    for (dx, dy) in DIRS {
+                        let (nx, ny) = (px as isize + dx, py as isize + dy);
+                        if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                            continue;
+                        }
+                        let k = ny as usize * w + nx as usize;
+                        if mask[k] && !seen[k] {
+                            seen[k] = true;
+                            stack.push((nx as usize, ny as usize));
+                        }
+                    }
+                }
+                out.push((lo, hi, n));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn run_labelling_matches_a_flood_fill() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for density in [0.2, 0.45, 0.6] {
+            let (w, h) = (37, 23);
+            let mask: Vec<bool> = (0..w * h).map(|_| rng.random_bool(density)).collect();
+            let runs = components(&mask, w, h);
+            let reference = flood(&mask, w, h);
+            assert_eq!(runs.len(), reference.len(), "density {density}");
+            for (c, (lo, hi, n)) in runs.iter().zip(&reference) {
+                assert_eq!((c.min, c.max, c.count), (*lo, *hi, *n));
+                // The start is the raster-first pixel: set, and on the bounding box's top row.
+                assert!(mask[c.start.1 * w + c.start.0] && c.start.1 == c.min.1);
+            }
+        }
+    }
 }
