@@ -64,15 +64,30 @@ fn bench(c: &mut Criterion) {
             black_box(found.map(|v| v.len()).unwrap_or(0))
         })
     });
+    // Consecutive frames: the tracker has seen two frames (labels, velocities) and times the
+    // third: region-of-interest detection, descriptors, assignment, poses.
+    let seq: Vec<_> = (0..3)
+        .map(|f| {
+            let o = RenderOptions {
+                blur_sigma_px: 0.8,
+                noise_sigma: 0.01,
+                clutter: 25,
+                seed: 50 + f as u64,
+                ..RenderOptions::default()
+            };
+            render(&cam, &hand_scene(1, f, 50.0), &o)
+        })
+        .collect();
     g.bench_function("track_frame_with_descriptors", |b| {
         b.iter_batched(
             || {
                 let mut t =
                     Tracker::new(cam, SCENE_MARKER_MM, TrackOptions::default()).expect("tracker");
-                let _ = t.process(&imgs[0]);
+                let _ = t.process(&seq[0]);
+                let _ = t.process(&seq[1]);
                 t
             },
-            |mut t| black_box(t.process(&imgs[1]).map(|o| o.markers.len()).unwrap_or(0)),
+            |mut t| black_box(t.process(&seq[2]).map(|o| o.markers.len()).unwrap_or(0)),
             BatchSize::SmallInput,
         )
     });

@@ -177,6 +177,16 @@ pub enum Error {
         /// Markers needed.
         needed: usize,
     },
+    /// The first frame's marker layout does not say which finger is which.
+    #[error(
+        "cannot label fingers from the layout of frame {frame}: {reason}; give a labelling file"
+    )]
+    Layout {
+        /// The frame.
+        frame: usize,
+        /// Why the layout is undecidable.
+        reason: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

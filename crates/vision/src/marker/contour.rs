@@ -189,9 +189,8 @@ fn components(mask: &[bool], w: usize, h: usize) -> Vec<Component> {
     }
     let mut comp_of = vec![u32::MAX; runs.len()];
     let mut comps: Vec<Component> = Vec::new();
-    for i in 0..runs.len() {
+    for (i, r) in runs.iter().enumerate() {
         let root = find_root(&mut parent, i as u32) as usize;
-        let r = runs[i];
         let (y, x0, x1) = (r.y as usize, r.x0 as usize, r.x1 as usize - 1);
         if comp_of[root] == u32::MAX {
             // Roots are the first run of their component, so they come first.
@@ -452,7 +451,37 @@ pub(crate) fn rim_contrast(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
 
 /// The contour detector.
 pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptions) -> Vec<Quad> {
-    detect_explained(img, camera, o, &mut None)
+    detect_explained(img, camera, o, None, &mut None)
+}
+
+/// A pixel rectangle `[x0, x1) x [y0, y1)` of the full image, for [`detect_in_region`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    /// Left column (inclusive).
+    pub x0: usize,
+    /// Top row (inclusive).
+    pub y0: usize,
+    /// Right column (exclusive).
+    pub x1: usize,
+    /// Bottom row (exclusive).
+    pub y1: usize,
+}
+
+/// The contour detector on a rectangle of `img` only (the tracker's regions of interest
+/// around predicted markers). Thresholding and tracing see only the rectangle, so a marker
+/// must lie inside it with a margin of the threshold window; a dark region touching the
+/// rectangle's border is rejected like one touching the image border. Corners are refined
+/// on the full image and returned in full-image pixels.
+pub fn detect_in_region(
+    img: &GrayImage,
+    camera: Option<&Camera>,
+    o: &DetectorOptions,
+    region: Region,
+) -> Vec<Quad> {
+    detect_explained(img, camera, o, Some(region), &mut None)
+        .into_iter()
+        .map(Quad::canonical)
+        .collect()
 }
 
 /// Why each dark region larger than the minimum marker size was not accepted: its bounding
@@ -463,7 +492,7 @@ pub fn rejected_regions(
     o: &DetectorOptions,
 ) -> Vec<(Point2<f64>, &'static str)> {
     let mut r = Some(Vec::new());
-    detect_explained(img, camera, o, &mut r);
+    detect_explained(img, camera, o, None, &mut r);
     r.unwrap_or_default()
 }
 
@@ -471,29 +500,47 @@ fn detect_explained(
     img: &GrayImage,
     camera: Option<&Camera>,
     o: &DetectorOptions,
+    region: Option<Region>,
     why: &mut Option<Vec<(Point2<f64>, &'static str)>>,
 ) -> Vec<Quad> {
     let (fw, fh) = (img.width(), img.height());
     let half_full = o
         .adaptive_half_window_px
         .unwrap_or_else(|| (fw.min(fh) / 40).clamp(5, 40));
-    // Threshold and trace on a decimated image; the sides are refined on the full one.
+    // Threshold and trace on a decimated image (of the region, when one is given); the
+    // sides are refined on the full one.
     let f = o.decimation.clamp(1, 4);
     let f = if fw.min(fh) / f < 64 { 1 } else { f };
+    let cropped;
+    let (src, offset) = match region {
+        Some(r) => {
+            let (x1, y1) = (r.x1.min(fw), r.y1.min(fh));
+            if r.x0 >= x1 || r.y0 >= y1 {
+                return Vec::new();
+            }
+            let (c, ox, oy) = img.crop(r.x0 as isize, r.y0 as isize, x1 - r.x0, y1 - r.y0);
+            cropped = c;
+            (&cropped, Vector2::new(ox as f64, oy as f64))
+        }
+        None => (img, Vector2::zeros()),
+    };
     let small;
     let work = if f > 1 {
-        small = decimate(img, f);
+        small = decimate(src, f);
         &small
     } else {
-        img
+        src
     };
     let (w, h) = (work.width(), work.height());
+    if w < 3 || h < 3 {
+        return Vec::new();
+    }
     let half = (half_full / f).max(2);
     let scale = f as f64;
-    let to_full = |p: Vector2<f64>| p * scale + Vector2::repeat(0.5 * (scale - 1.0));
+    let to_full = |p: Vector2<f64>| p * scale + Vector2::repeat(0.5 * (scale - 1.0)) + offset;
     let mask = adaptive_dark_mask(work, half, o.threshold_offset);
     let comps = components(&mask, w, h);
-    let max_side = o.max_side_fraction * w.min(h) as f64;
+    let max_side = o.max_side_fraction * (fw.min(fh) / f) as f64;
     let mut out = Vec::new();
     for comp in &comps {
         let bw = (comp.max.0 - comp.min.0 + 1) as f64;
@@ -510,9 +557,9 @@ fn detect_explained(
                 v.push((centre, r));
             }
         };
-        // Regions touching the image border cannot be whole markers.
+        // Regions touching the image (or search region) border cannot be whole markers.
         if comp.min.0 == 0 || comp.min.1 == 0 || comp.max.0 + 1 == w || comp.max.1 + 1 == h {
-            reject("touches the image border");
+            reject("touches the image or search region border");
             continue;
         }
         let contour = trace_border(&mask, w, h, comp.start, 4 * comp.count + 16);

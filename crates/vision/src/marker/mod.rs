@@ -112,7 +112,7 @@ impl Quad {
         q
     }
 
-    fn canonical(self) -> Self {
+    pub(crate) fn canonical(self) -> Self {
         let k = (0..4)
             .max_by(|&a, &b| {
                 let da = self.corners_px[(a + 1) % 4] - self.corners_px[a];

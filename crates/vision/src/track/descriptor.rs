@@ -39,6 +39,10 @@ impl Descriptor {
 }
 
 /// The descriptor at `p` with outer ring radius `radius` px.
+///
+/// Each histogram is the Gaussian-weighted sum of the orientation maps around its sample
+/// point, evaluated only at the 17 sample points (separable weights; the same value a
+/// blurred map would give there, without blurring whole maps).
 pub fn describe(img: &GrayImage, p: Point2<f64>, radius: f64) -> Descriptor {
     let radius = radius.max(3.0);
     let sig1 = 0.2 * radius;
@@ -51,28 +55,57 @@ pub fn describe(img: &GrayImage, p: Point2<f64>, radius: f64) -> Descriptor {
         (2 * m + 1) as usize,
     );
     let (w, h) = (crop.width(), crop.height());
-    let mut maps: Vec<GrayImage> = (0..ORIENTATIONS)
-        .map(|_| GrayImage::filled(w, h, 0.0))
-        .collect();
+    // Orientation maps, interleaved: maps[(y * w + x) * ORIENTATIONS + o].
+    let mut maps = vec![0.0f32; w * h * ORIENTATIONS];
     if w >= 3 && h >= 3 {
+        let dirs: [(f32, f32); ORIENTATIONS] = std::array::from_fn(|o| {
+            let a = o as f32 * std::f32::consts::TAU / ORIENTATIONS as f32;
+            (a.cos(), a.sin())
+        });
         for y in 0..h {
             for x in 0..w {
                 let (xi, yi) = (x as isize, y as isize);
                 let gx = 0.5 * (crop.get_clamped(xi + 1, yi) - crop.get_clamped(xi - 1, yi));
                 let gy = 0.5 * (crop.get_clamped(xi, yi + 1) - crop.get_clamped(xi, yi - 1));
-                for (o, map) in maps.iter_mut().enumerate() {
-                    let a = o as f32 * std::f32::consts::TAU / ORIENTATIONS as f32;
-                    map.set(x, y, (gx * a.cos() + gy * a.sin()).max(0.0));
+                let cell = &mut maps[(y * w + x) * ORIENTATIONS..(y * w + x + 1) * ORIENTATIONS];
+                for (v, (c, s)) in cell.iter_mut().zip(dirs) {
+                    *v = (gx * c + gy * s).max(0.0);
                 }
             }
         }
     }
-    let level1: Vec<GrayImage> = maps.iter().map(|m| m.gaussian_blur(sig1)).collect();
-    let level2: Vec<GrayImage> = maps.iter().map(|m| m.gaussian_blur(sig2)).collect();
     let (cx, cy) = (p.x - ox as f64, p.y - oy as f64);
     let mut out = Vec::with_capacity(DESCRIPTOR_LEN);
-    let mut push = |levels: &[GrayImage], x: f64, y: f64| {
-        let mut hst: Vec<f32> = levels.iter().map(|l| l.sample_bilinear(x, y)).collect();
+    let mut wx: Vec<f32> = Vec::new();
+    let mut wy: Vec<f32> = Vec::new();
+    let mut push = |sigma: f64, x: f64, y: f64| {
+        let r = (3.0 * sigma).ceil() as isize;
+        let weights = |c: f64, n: usize, out: &mut Vec<f32>| {
+            let lo = (c.round() as isize - r).max(0);
+            let hi = (c.round() as isize + r).min(n as isize - 1);
+            out.clear();
+            for i in lo..=hi {
+                let d = i as f64 - c;
+                out.push((-0.5 * d * d / (sigma * sigma)).exp() as f32);
+            }
+            lo.max(0) as usize
+        };
+        let x0 = weights(x, w, &mut wx);
+        let y0 = weights(y, h, &mut wy);
+        let mut hst = [0.0f32; ORIENTATIONS];
+        for (j, &wyj) in wy.iter().enumerate() {
+            let row = (y0 + j) * w;
+            let mut acc = [0.0f32; ORIENTATIONS];
+            for (i, &wxi) in wx.iter().enumerate() {
+                let cell = &maps[(row + x0 + i) * ORIENTATIONS..(row + x0 + i + 1) * ORIENTATIONS];
+                for (a, v) in acc.iter_mut().zip(cell) {
+                    *a += wxi * v;
+                }
+            }
+            for (hv, a) in hst.iter_mut().zip(acc) {
+                *hv += wyj * a;
+            }
+        }
         let n = hst.iter().map(|v| v * v).sum::<f32>().sqrt();
         if n > 1e-9 {
             for v in &mut hst {
@@ -81,13 +114,13 @@ pub fn describe(img: &GrayImage, p: Point2<f64>, radius: f64) -> Descriptor {
         }
         out.extend(hst);
     };
-    push(&level1, cx, cy);
+    push(sig1, cx, cy);
     for ring in 0..RINGS {
         let r = radius * (ring + 1) as f64 / RINGS as f64;
-        let levels = if ring == 0 { &level1 } else { &level2 };
+        let sigma = if ring == 0 { sig1 } else { sig2 };
         for k in 0..RING_POINTS {
             let a = k as f64 * std::f64::consts::TAU / RING_POINTS as f64;
-            push(levels, cx + r * a.cos(), cy + r * a.sin());
+            push(sigma, cx + r * a.cos(), cy + r * a.sin());
         }
     }
     Descriptor(out)

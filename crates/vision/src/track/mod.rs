@@ -1,9 +1,26 @@
-//! Tracking markers through a sequence (thesis §3.5.4): identities kept by motion prediction
-//! and nearest-neighbour assignment, with DAISY-style descriptors at the corners
-//! ([`descriptor`]) in the matching cost; a lost marker is re-detected by a wider search;
-//! fingers labelled from the first frame's layout or a labelling file; the previous pose
-//! chooses between the two planar pose minima.
+//! Tracking markers through a sequence (thesis §3.5.4): identities kept by constant-velocity
+//! prediction of each corner and a minimum-cost assignment ([`assign`], Hungarian method)
+//! over gated pairs, with DAISY-style descriptors at the corners ([`descriptor`]) in the
+//! matching cost; only regions of interest around the predictions are searched while every
+//! marker is tracked, the whole frame when one is lost (re-detection with a growing gate);
+//! fingers labelled from the first frame's layout ([`label_by_layout`]) or a labelling file
+//! ([`FingerLabels`]); the previous pose chooses between the two planar pose minima.
+//!
+//! # Labelling file
+//!
+//! JSON, the approximate pixel position `[u, v]` of each finger's nail in the first frame
+//! that shows them all, any subset of the five names (at least one), no other keys:
+//!
+//! ```json
+//! {"thumb": [310, 620], "index": [420, 300], "middle": [610, 250],
+//!  "third": [790, 290], "fourth": [930, 410]}
+//! ```
+//!
+//! Each named finger takes the detected marker nearest its position (a joint assignment:
+//! no marker twice); only the named fingers are tracked. Tracking starts at the first frame
+//! with at least as many markers as names.
 
+pub mod assign;
 pub mod descriptor;
 
 use std::path::Path;
@@ -12,6 +29,7 @@ use handsynth_dualquat::DualQuat;
 use nalgebra::{Matrix3, Point2, Vector2};
 
 use crate::error::{Error, Result};
+use crate::marker::contour::{detect_in_region, Region};
 use crate::marker::{check_size, detect_quads, DetectorOptions, Quad};
 use crate::pnp::{solve_square_px, PoseMethod};
 use crate::{Camera, GrayImage};
@@ -108,6 +126,12 @@ pub const REDETECT_SIDES: f64 = 2.0;
 pub const REDETECT_MAX_SIDES: f64 = 8.0;
 /// Weight of the descriptor distance against the gated position distance.
 pub const DESCRIPTOR_WEIGHT: f64 = 0.5;
+/// Largest RMS difference of a candidate's outline from the predicted outline, both centred
+/// (in-plane turn, scale change, foreshortening), in marker sides: about 25° of in-plane
+/// turn between frames.
+pub const SHAPE_GATE_SIDES: f64 = 0.35;
+/// Weight of that outline difference (in sides) in the matching cost.
+pub const SHAPE_WEIGHT: f64 = 1.0;
 /// Descriptor ring radius as a fraction of the marker side.
 pub const DESCRIPTOR_RADIUS_SIDES: f64 = 0.25;
 /// Largest descriptor ring radius, px (bounds the cost of each descriptor).
@@ -194,63 +218,81 @@ impl FingerLabels {
     }
 }
 
-/// Labels five marker centres from a hand's layout: the thumb is the marker off the line
-/// through the other four (the one whose removal leaves the straightest row); the others
-/// are ordered along that row from the end nearest the thumb (index) to the far end
-/// (fourth). Works for either hand and any image orientation.
-pub fn label_by_layout(centres: &[Point2<f64>; 5]) -> [Finger; 5] {
-    let line_residual = |pts: &[Point2<f64>]| {
-        let m = pts.iter().map(|p| p.coords).sum::<Vector2<f64>>() / pts.len() as f64;
-        let mut c = nalgebra::Matrix2::<f64>::zeros();
-        for p in pts {
-            let d = p.coords - m;
-            c += d * d.transpose();
-        }
-        let e = c.symmetric_eigen();
-        let (lo, hi) = if e.eigenvalues[0] < e.eigenvalues[1] {
-            (0, 1)
-        } else {
-            (1, 0)
-        };
-        (
-            e.eigenvalues[lo] / e.eigenvalues[hi].max(1e-12),
-            m,
-            e.eigenvectors.column(hi).into_owned(),
-        )
-    };
-    let thumb = (0..5)
-        .min_by(|&a, &b| {
-            let ra: Vec<_> = (0..5).filter(|&i| i != a).map(|i| centres[i]).collect();
-            let rb: Vec<_> = (0..5).filter(|&i| i != b).map(|i| centres[i]).collect();
-            line_residual(&ra).0.total_cmp(&line_residual(&rb).0)
-        })
-        .unwrap_or(0);
-    let rest: Vec<usize> = (0..5).filter(|&i| i != thumb).collect();
-    let pts: Vec<_> = rest.iter().map(|&i| centres[i]).collect();
-    let (_, m, dir) = line_residual(&pts);
-    let mut proj: Vec<(usize, f64)> = rest
+/// Smallest ratio of the angular gap at the open end of the fingers' arc to the next largest
+/// gap for [`label_by_layout`] to accept a layout.
+pub const LAYOUT_MIN_GAP_RATIO: f64 = 1.2;
+/// Smallest ratio of the thumb's spacing to its neighbour over the fourth finger's spacing to
+/// its neighbour (the thumb sits apart from the other four) for [`label_by_layout`].
+pub const LAYOUT_MIN_END_RATIO: f64 = 1.25;
+
+/// Labels five marker centres from a hand's layout, for any in-image rotation and either
+/// hand: the nails lie on an open arc around their centroid, so sorted by angle about the
+/// centroid they run thumb, index, middle, third, fourth (or back); the open end is the
+/// largest angular gap; of its two ends the thumb is the one farther from its neighbour
+/// along the arc. Returns index `i`'s finger, or why the layout is undecidable (no clear
+/// open end, or the two ends equally spaced): then a labelling file is needed.
+pub fn label_by_layout(centres: &[Point2<f64>; 5]) -> std::result::Result<[Finger; 5], String> {
+    let m = centres.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 5.0;
+    let mut order: Vec<(usize, f64)> = centres
         .iter()
-        .map(|&i| (i, (centres[i].coords - m).dot(&dir)))
+        .enumerate()
+        .map(|(i, p)| (i, (p.y - m.y).atan2(p.x - m.x)))
         .collect();
-    proj.sort_by(|a, b| a.1.total_cmp(&b.1));
-    // Orient the row so that it starts at the end nearest the thumb.
-    let first = centres[proj[0].0];
-    let last = centres[proj[3].0];
-    if (first - centres[thumb]).norm() > (last - centres[thumb]).norm() {
-        proj.reverse();
+    if order.iter().any(|(_, a)| !a.is_finite()) {
+        return Err("marker centres are not finite".into());
     }
+    order.sort_by(|a, b| a.1.total_cmp(&b.1));
+    // gap[k]: angle from order[k] to order[k + 1] (cyclically).
+    let gaps: Vec<f64> = (0..5)
+        .map(|k| {
+            let g = order[(k + 1) % 5].1 - order[k].1;
+            if k == 4 {
+                g + std::f64::consts::TAU
+            } else {
+                g
+            }
+        })
+        .collect();
+    let mut sorted = gaps.clone();
+    sorted.sort_by(|a, b| b.total_cmp(a));
+    if sorted[0] < LAYOUT_MIN_GAP_RATIO * sorted[1] {
+        return Err(format!(
+            "no clear gap between thumb and fourth finger around the markers' centroid \
+             (largest angular gaps {:.0} and {:.0} deg)",
+            sorted[0].to_degrees(),
+            sorted[1].to_degrees()
+        ));
+    }
+    let open = (0..5).find(|&k| gaps[k] == sorted[0]).unwrap_or(0);
+    // The arc, from the marker after the open gap round to the one before it.
+    let arc: Vec<usize> = (1..=5).map(|k| order[(open + k) % 5].0).collect();
+    let d = |a: usize, b: usize| (centres[a] - centres[b]).norm();
+    let (start_gap, end_gap) = (d(arc[0], arc[1]), d(arc[4], arc[3]));
+    let ratio = start_gap.max(end_gap) / start_gap.min(end_gap).max(1e-12);
+    if ratio < LAYOUT_MIN_END_RATIO {
+        return Err(format!(
+            "cannot tell the thumb from the fourth finger: the two ends of the row are spaced \
+             {start_gap:.0} and {end_gap:.0} px from their neighbours"
+        ));
+    }
+    let arc: Vec<usize> = if start_gap >= end_gap {
+        arc
+    } else {
+        arc.into_iter().rev().collect()
+    };
     let mut out = [Finger::Thumb; 5];
-    out[thumb] = Finger::Thumb;
-    for (k, (i, _)) in proj.iter().enumerate() {
-        out[*i] = Finger::ALL[k + 1];
+    for (k, &i) in arc.iter().enumerate() {
+        out[i] = Finger::ALL[k];
     }
-    out
+    Ok(out)
 }
 
 struct Track {
     finger: Finger,
     corners: [Point2<f64>; 4],
-    velocity: Vector2<f64>,
+    /// The corners one frame before `corners` (for constant-velocity prediction), when the
+    /// marker was seen in both frames.
+    previous_corners: Option<[Point2<f64>; 4]>,
     rotation: Option<Matrix3<f64>>,
     /// The rotation one frame before `rotation` (for constant-angular-velocity prediction).
     previous_rotation: Option<Matrix3<f64>>,
@@ -260,18 +302,31 @@ struct Track {
 }
 
 impl Track {
+    /// Each corner advanced by its own last displacement (constant velocity: follows image
+    /// translation, in-plane turns and scale changes); the last corners when the marker was
+    /// lost.
     fn predicted(&self) -> [Point2<f64>; 4] {
-        let v = if self.lost == 0 {
-            self.velocity
-        } else {
-            Vector2::zeros()
-        };
-        self.corners.map(|c| c + v)
+        match (self.lost, self.previous_corners) {
+            (0, Some(p)) => std::array::from_fn(|i| self.corners[i] + (self.corners[i] - p[i])),
+            _ => self.corners,
+        }
     }
     fn centre(c: &[Point2<f64>; 4]) -> Point2<f64> {
         Point2::from(c.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 4.0)
     }
+    fn gate(&self) -> f64 {
+        if self.lost == 0 {
+            (GATE_SIDES * self.side).max(GATE_MIN_PX)
+        } else {
+            ((REDETECT_SIDES * (1 + self.lost) as f64).min(REDETECT_MAX_SIDES) * self.side)
+                .max(GATE_MIN_PX)
+        }
+    }
 }
+
+/// A track's match in one frame: track index, the quad in tracked corner order, whether it
+/// was a re-detection, and the quad's corner descriptors in that order (when computed).
+type Match = (usize, Quad, bool, Option<Vec<Descriptor>>);
 
 /// The tracker: feed frames in order with [`Tracker::process`].
 pub struct Tracker {
@@ -327,15 +382,58 @@ impl Tracker {
         })
     }
 
+    /// Candidates in the regions of interest around every track's predicted corners (the
+    /// gate plus the threshold window on each side), duplicates from overlapping regions
+    /// removed.
+    fn detect_near_tracks(&self, img: &GrayImage) -> Vec<Quad> {
+        let (w, h) = (img.width(), img.height());
+        let half = self
+            .opts
+            .detector
+            .adaptive_half_window_px
+            .unwrap_or_else(|| (w.min(h) / 40).clamp(5, 40)) as f64;
+        let mut out: Vec<Quad> = Vec::new();
+        for t in &self.tracks {
+            let pred = t.predicted();
+            let margin = t.gate() + 2.0 * half + 4.0;
+            let (lo, hi) = pred.iter().fold(
+                (
+                    Vector2::repeat(f64::INFINITY),
+                    Vector2::repeat(f64::NEG_INFINITY),
+                ),
+                |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+            );
+            let clampi = |v: f64, n: usize| (v.max(0.0) as usize).min(n);
+            let region = Region {
+                x0: clampi(lo.x - margin, w),
+                y0: clampi(lo.y - margin, h),
+                x1: clampi(hi.x + margin + 1.0, w),
+                y1: clampi(hi.y + margin + 1.0, h),
+            };
+            for q in detect_in_region(img, Some(&self.camera), &self.opts.detector, region) {
+                let dup = out
+                    .iter()
+                    .any(|o| (o.centre() - q.centre()).norm() < 0.25 * o.mean_side());
+                if !dup {
+                    out.push(q);
+                }
+            }
+        }
+        out
+    }
+
     /// Processes the next frame. Until the fingers are labelled (a frame with at least five
     /// markers, or as many as the labelling file names), frames yield no observations.
+    ///
+    /// Once tracking, only regions of interest around the predicted markers are searched;
+    /// the whole frame is searched when a marker was lost or is not found in its region.
     pub fn process(&mut self, img: &GrayImage) -> Result<FrameObservation> {
         check_size(img, &self.camera)?;
         let index = self.frame;
         self.frame += 1;
-        let quads = detect_quads(img, Some(&self.camera), &self.opts.detector);
-        let candidates = quads.len();
         if self.tracks.is_empty() {
+            let quads = detect_quads(img, Some(&self.camera), &self.opts.detector);
+            let candidates = quads.len();
             self.initialise(img, &quads, index)?;
             if self.tracks.is_empty() {
                 return Ok(FrameObservation {
@@ -344,7 +442,7 @@ impl Tracker {
                     candidates,
                 });
             }
-            let assigned: Vec<(usize, Quad, bool)> = self
+            let assigned: Vec<Match> = self
                 .tracks
                 .iter()
                 .enumerate()
@@ -356,13 +454,34 @@ impl Tracker {
                             contrast: 0.0,
                         },
                         false,
+                        t.descriptors.clone(),
                     )
                 })
                 .collect();
-            return Ok(self.observe(img, index, assigned, candidates));
+            return Ok(self.observe(index, assigned, candidates));
         }
-        let assigned = self.assign(img, &quads);
-        Ok(self.observe(img, index, assigned, candidates))
+        let mut matched = None;
+        if self.tracks.iter().all(|t| t.lost == 0) {
+            let quads = self.detect_near_tracks(img);
+            let a = self.assign(img, &quads);
+            if a.len() == self.tracks.len() {
+                matched = Some((a, quads.len()));
+            }
+        }
+        let (assigned, candidates) = match matched {
+            Some(m) => m,
+            None => {
+                let quads = detect_quads(img, Some(&self.camera), &self.opts.detector);
+                (self.assign(img, &quads), quads.len())
+            }
+        };
+        for (ti, t) in self.tracks.iter_mut().enumerate() {
+            if !assigned.iter().any(|a| a.0 == ti) {
+                t.lost += 1;
+                t.previous_corners = None;
+            }
+        }
+        Ok(self.observe(index, assigned, candidates))
     }
 
     fn initialise(&mut self, img: &GrayImage, quads: &[Quad], index: usize) -> Result<()> {
@@ -371,20 +490,15 @@ impl Tracker {
             if quads.len() < entries.len() {
                 return Ok(());
             }
-            let mut used = vec![false; quads.len()];
-            let mut out = Vec::new();
-            for (f, p) in entries {
-                let best = (0..quads.len()).filter(|&i| !used[i]).min_by(|&a, &b| {
-                    (quads[a].centre() - p)
-                        .norm()
-                        .total_cmp(&(quads[b].centre() - p).norm())
-                });
-                if let Some(b) = best {
-                    used[b] = true;
-                    out.push((f, quads[b]));
-                }
-            }
-            out
+            // Each named finger gets the nearest candidate, jointly (no candidate twice).
+            let got = assign::assign(entries.len(), quads.len(), |r, c| {
+                Some((quads[c].centre() - entries[r].1).norm())
+            });
+            entries
+                .iter()
+                .zip(got)
+                .filter_map(|((f, _), c)| c.map(|c| (*f, quads[c])))
+                .collect()
         } else {
             if quads.len() < 5 {
                 return Ok(());
@@ -400,7 +514,10 @@ impl Tracker {
                 q[3].centre(),
                 q[4].centre(),
             ];
-            let labels = label_by_layout(&centres);
+            let labels = label_by_layout(&centres).map_err(|reason| Error::Layout {
+                frame: index,
+                reason,
+            })?;
             labels.into_iter().zip(q).collect()
         };
         if pick.is_empty() {
@@ -415,7 +532,7 @@ impl Tracker {
             .map(|(finger, q)| Track {
                 finger,
                 corners: q.corners_px,
-                velocity: Vector2::zeros(),
+                previous_corners: None,
                 rotation: None,
                 previous_rotation: None,
                 side: q.mean_side(),
@@ -428,41 +545,106 @@ impl Tracker {
         Ok(())
     }
 
-    /// Matches candidates to tracks; returns `(track, quad in tracked corner order, redetected)`.
-    fn assign(&mut self, img: &GrayImage, quads: &[Quad]) -> Vec<(usize, Quad, bool)> {
-        let mut pairs: Vec<(f64, usize, usize, usize)> = Vec::new();
-        // Descriptors of each candidate's corners, computed once, on first use.
-        let mut qdesc: Vec<Option<Vec<Descriptor>>> = vec![None; quads.len()];
-        for (ti, t) in self.tracks.iter().enumerate() {
-            let pred = t.predicted();
-            let pc = Track::centre(&pred);
-            let gate = if t.lost == 0 {
-                (GATE_SIDES * t.side).max(GATE_MIN_PX)
-            } else {
-                ((REDETECT_SIDES * (1 + t.lost) as f64).min(REDETECT_MAX_SIDES) * t.side)
-                    .max(GATE_MIN_PX)
-            };
+    /// Matches candidates to tracks by a minimum-cost assignment over the gated pairs
+    /// (position against the constant-velocity prediction, shape, corner distances,
+    /// descriptor distances), so that two neighbouring markers cannot both claim one
+    /// candidate or swap by a greedy choice. Tracks left unmatched (lost, or moved beyond
+    /// their gate before they had a velocity) get a second chance: predicted by the mean
+    /// displacement of this frame's matched markers (the hand moves as a whole), with the
+    /// wider re-detection gate, against the candidates still free.
+    fn assign(&self, img: &GrayImage, quads: &[Quad]) -> Vec<Match> {
+        let nq = quads.len();
+        let mut qdesc: Vec<Option<Vec<Descriptor>>> = vec![None; nq];
+        let all: Vec<(usize, [Point2<f64>; 4], f64)> = self
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(ti, t)| (ti, t.predicted(), t.gate()))
+            .collect();
+        let mut out = self.assign_stage(img, quads, &all, &vec![false; nq], &mut qdesc);
+        let unmatched: Vec<usize> = (0..self.tracks.len())
+            .filter(|ti| !out.iter().any(|m| m.0 == *ti))
+            .collect();
+        if unmatched.is_empty() || out.is_empty() {
+            return out;
+        }
+        let disp = out
+            .iter()
+            .map(|m| Track::centre(&m.1.corners_px) - Track::centre(&self.tracks[m.0].corners))
+            .sum::<Vector2<f64>>()
+            / out.len() as f64;
+        let second: Vec<(usize, [Point2<f64>; 4], f64)> = unmatched
+            .iter()
+            .map(|&ti| {
+                let t = &self.tracks[ti];
+                let gate = ((REDETECT_SIDES * (2 + t.lost) as f64).min(REDETECT_MAX_SIDES)
+                    * t.side)
+                    .max(GATE_MIN_PX);
+                (ti, t.corners.map(|c| c + disp), gate)
+            })
+            .collect();
+        let mut used = vec![false; nq];
+        for m in &out {
+            if let Some(qi) = quads.iter().position(|q| {
+                q.corners_px
+                    .iter()
+                    .any(|c| (c - m.1.corners_px[0]).norm() < 1e-9)
+            }) {
+                used[qi] = true;
+            }
+        }
+        out.extend(self.assign_stage(img, quads, &second, &used, &mut qdesc));
+        out.sort_by_key(|m| m.0);
+        out
+    }
+
+    /// One minimum-cost assignment of `tracks` (index, predicted corners, gate) to the
+    /// candidates not `used`.
+    fn assign_stage(
+        &self,
+        img: &GrayImage,
+        quads: &[Quad],
+        tracks: &[(usize, [Point2<f64>; 4], f64)],
+        used: &[bool],
+        qdesc: &mut [Option<Vec<Descriptor>>],
+    ) -> Vec<Match> {
+        let nq = quads.len();
+        let mut cost: Vec<Option<(f64, usize)>> = vec![None; tracks.len() * nq];
+        for (r, (ti, pred, gate)) in tracks.iter().enumerate() {
+            let t = &self.tracks[*ti];
+            let pc = Track::centre(pred);
+            let side = t.side.max(1e-9);
             for (qi, q) in quads.iter().enumerate() {
-                let d = (q.centre() - pc).norm();
-                if d > gate {
+                if used[qi] {
                     continue;
                 }
-                let size_ratio = q.mean_side() / t.side.max(1e-9);
+                let qc = q.centre();
+                let d = (qc - pc).norm();
+                if d > *gate {
+                    continue;
+                }
+                let size_ratio = q.mean_side() / side;
                 if !(0.5..=2.0).contains(&size_ratio) {
                     continue;
                 }
-                // Corner order: the cyclic shift nearest the prediction.
-                let (shift, corner_cost) = (0..4)
+                // Corner order: the cyclic shift whose outline, centred, best matches the
+                // predicted outline, centred (translation-free: in-plane turn, scale and
+                // foreshortening only).
+                let (shift, shape2) = (0..4)
                     .map(|k| {
                         let r = q.rotated(k);
                         let c: f64 = (0..4)
-                            .map(|i| (r.corners_px[i] - pred[i]).norm_squared())
+                            .map(|i| ((r.corners_px[i] - qc) - (pred[i] - pc)).norm_squared())
                             .sum();
                         (k, c)
                     })
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .unwrap_or((0, 0.0));
-                let mut cost = d / gate + 0.25 * (corner_cost / 4.0).sqrt() / t.side.max(1e-9);
+                let shape = (shape2 / 4.0).sqrt() / side;
+                if shape > SHAPE_GATE_SIDES {
+                    continue;
+                }
+                let mut c = d / gate + SHAPE_WEIGHT * shape;
                 if let (Some(td), true) = (&t.descriptors, self.opts.use_descriptors) {
                     let qd = qdesc[qi].get_or_insert_with(|| {
                         q.corners_px
@@ -474,45 +656,38 @@ impl Tracker {
                         .map(|i| td[i].distance(&qd[(i + shift) % 4]))
                         .sum::<f32>()
                         / 4.0;
-                    cost += DESCRIPTOR_WEIGHT * f64::from(dd);
+                    c += DESCRIPTOR_WEIGHT * f64::from(dd);
                 }
-                pairs.push((cost, ti, qi, shift));
+                cost[r * nq + qi] = Some((c, shift));
             }
         }
-        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut t_used = vec![false; self.tracks.len()];
-        let mut q_used = vec![false; quads.len()];
+        let got = assign::assign(tracks.len(), nq, |r, c| cost[r * nq + c].map(|x| x.0));
         let mut out = Vec::new();
-        for (_, ti, qi, shift) in pairs {
-            if t_used[ti] || q_used[qi] {
-                continue;
-            }
-            t_used[ti] = true;
-            q_used[qi] = true;
-            out.push((ti, quads[qi].rotated(shift), self.tracks[ti].lost > 0));
+        for (r, qi) in got.into_iter().enumerate() {
+            let Some(qi) = qi else { continue };
+            let ti = tracks[r].0;
+            let shift = cost[r * nq + qi].map_or(0, |x| x.1);
+            let desc = qdesc[qi]
+                .as_ref()
+                .map(|d| (0..4).map(|i| d[(i + shift) % 4].clone()).collect());
+            out.push((ti, quads[qi].rotated(shift), self.tracks[ti].lost > 0, desc));
         }
-        for (ti, t) in self.tracks.iter_mut().enumerate() {
-            if !t_used[ti] {
-                t.lost += 1;
-            }
-        }
-        out.sort_by_key(|a| a.0);
         out
     }
 
     fn observe(
         &mut self,
-        img: &GrayImage,
         index: usize,
-        assigned: Vec<(usize, Quad, bool)>,
+        assigned: Vec<Match>,
         candidates: usize,
     ) -> FrameObservation {
         let mut markers = Vec::new();
-        for (ti, q, redetected) in assigned {
+        for (ti, q, redetected, desc) in assigned {
             let Ok(est) =
                 solve_square_px(&self.camera, &q.corners_px, self.side_mm, self.opts.method)
             else {
                 self.tracks[ti].lost += 1;
+                self.tracks[ti].previous_corners = None;
                 continue;
             };
             let t = &mut self.tracks[ti];
@@ -535,18 +710,16 @@ impl Tracker {
             } else {
                 Quality::Good
             };
-            let old_c = Track::centre(&t.corners);
-            let new_c = Track::centre(&q.corners_px);
-            t.velocity = if t.lost == 0 && t.rotation.is_some() {
-                new_c - old_c
-            } else {
-                Vector2::zeros()
-            };
+            t.previous_corners = (t.lost == 0 && t.rotation.is_some()).then_some(t.corners);
             t.corners = q.corners_px;
             t.side = q.mean_side();
             t.previous_rotation = if t.lost == 0 { t.rotation } else { None };
             t.lost = 0;
             t.rotation = Some(cand.rotation);
+            // Descriptors refreshed from this frame (computed during matching).
+            if desc.is_some() {
+                t.descriptors = desc;
+            }
             markers.push(MarkerObservation {
                 finger: t.finger,
                 corners_px: q.corners_px,
@@ -557,20 +730,6 @@ impl Tracker {
                 quality,
                 redetected,
             });
-        }
-        // Descriptors refreshed from this frame for matched tracks.
-        if self.opts.use_descriptors {
-            for m in &markers {
-                if let Some(t) = self.tracks.iter_mut().find(|t| t.finger == m.finger) {
-                    let side = t.side;
-                    t.descriptors = Some(
-                        m.corners_px
-                            .iter()
-                            .map(|c| describe(img, *c, descriptor_radius(side)))
-                            .collect(),
-                    );
-                }
-            }
         }
         markers.sort_by_key(|m| m.finger);
         FrameObservation {

@@ -11,18 +11,92 @@ fn layout_labels_a_right_and_a_left_hand() {
         Point2::new(400.0, 190.0),
         Point2::new(480.0, 250.0),
     ];
-    assert_eq!(label_by_layout(&right), Finger::ALL);
+    assert_eq!(label_by_layout(&right), Ok(Finger::ALL));
     // Mirrored and shuffled.
     let left = [right[3], right[0], right[4], right[1], right[2]].map(|p| Point2::new(-p.x, p.y));
     assert_eq!(
         label_by_layout(&left),
-        [
+        Ok([
             Finger::Third,
             Finger::Thumb,
             Finger::Fourth,
             Finger::Index,
             Finger::Middle
-        ]
+        ])
+    );
+}
+
+#[test]
+fn layout_labels_survive_any_image_rotation_and_curled_fingers() {
+    let right = [
+        Point2::new(100.0, 400.0),
+        Point2::new(200.0, 200.0),
+        Point2::new(300.0, 170.0),
+        Point2::new(400.0, 190.0),
+        Point2::new(480.0, 250.0),
+    ];
+    // Curled: the four fingers' nails on a tight arc, not a row.
+    let curled = [
+        Point2::new(120.0, 420.0),
+        Point2::new(230.0, 260.0),
+        Point2::new(300.0, 200.0),
+        Point2::new(380.0, 215.0),
+        Point2::new(420.0, 290.0),
+    ];
+    for layout in [right, curled] {
+        for k in 0..24 {
+            let a = k as f64 * std::f64::consts::TAU / 24.0;
+            let (s, c) = a.sin_cos();
+            let turned = layout.map(|p| Point2::new(c * p.x - s * p.y + 900.0, s * p.x + c * p.y));
+            // Shuffled so that input order says nothing.
+            let order = [2, 4, 0, 3, 1];
+            let shuffled = order.map(|i| turned[i]);
+            let want = order.map(|i| Finger::ALL[i]);
+            assert_eq!(label_by_layout(&shuffled), Ok(want), "turned {a:.2} rad");
+        }
+    }
+}
+
+#[test]
+fn undecidable_layouts_are_refused_with_a_reason() {
+    // A regular pentagon: no open end.
+    let pentagon: [Point2<f64>; 5] = std::array::from_fn(|k| {
+        let a = k as f64 * std::f64::consts::TAU / 5.0;
+        Point2::new(100.0 * a.cos(), 100.0 * a.sin())
+    });
+    let e = label_by_layout(&pentagon).expect_err("pentagon");
+    assert!(e.contains("gap"), "{e}");
+    // Evenly spaced on an arc: the thumb cannot be told from the fourth finger.
+    let arc: [Point2<f64>; 5] = std::array::from_fn(|k| {
+        let a = 0.4 * k as f64;
+        Point2::new(300.0 * a.cos(), 300.0 * a.sin())
+    });
+    let e = label_by_layout(&arc).expect_err("even arc");
+    assert!(e.contains("thumb"), "{e}");
+    // Through the tracker: five facing markers evenly spaced on an arc, a clear error
+    // naming the frame.
+    let cam = flea2_camera();
+    let face = nalgebra::UnitQuaternion::from_axis_angle(
+        &nalgebra::Vector3::x_axis(),
+        std::f64::consts::PI,
+    );
+    let specs: Vec<_> = (0..5)
+        .map(|k| {
+            let a = -1.0 + 0.5 * k as f64;
+            let p = nalgebra::Vector3::new(45.0 * a.sin(), -45.0 * a.cos() + 20.0, 200.0);
+            crate::render::MarkerSpec::plain(
+                handsynth_dualquat::DualQuat::from_rotation_translation(&face, &p),
+                SCENE_MARKER_MM,
+            )
+        })
+        .collect();
+    let img = render(&cam, &specs, &RenderOptions::default());
+    let mut tr = Tracker::new(cam, SCENE_MARKER_MM, TrackOptions::default()).expect("tracker");
+    let e = tr.process(&img).expect_err("undecidable layout");
+    let msg = e.to_string();
+    assert!(
+        matches!(e, Error::Layout { frame: 0, .. }) && msg.contains("labelling file"),
+        "{msg}"
     );
 }
 
