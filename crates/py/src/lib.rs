@@ -45,9 +45,11 @@
 //!   `From<handsynth_*::Error> for PyErr` outside pyo3.
 
 mod arrays;
+mod choice;
 mod dq;
 mod error;
 mod files;
+mod ga;
 mod kin;
 mod synth;
 mod task;
@@ -91,5 +93,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(synth::solve_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(synth::dims, m)?)?;
     m.add_function(wrap_pyfunction!(synth::tree_dims, m)?)?;
+    m.add_class::<ga::PyGaResult>()?;
+    m.add_class::<ga::PyGaSolution>()?;
+    m.add_function(wrap_pyfunction!(ga::solve_ga, m)?)?;
+    m.add_function(wrap_pyfunction!(ga::solve_ga_defaults, m)?)?;
     Ok(())
 }

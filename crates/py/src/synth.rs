@@ -8,56 +8,43 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::arrays::{self, ArrayIn};
+use crate::choice::Choices;
 use crate::dq::PyDualQuat;
 use crate::error::{Error, Result};
 use crate::kin::PyTreeModel;
 use crate::task::PyTask;
 use numpy::PyArrayDyn;
 
-fn jacobian_from_str(s: &str) -> Result<JacobianMode> {
-    match s {
-        "analytic" => Ok(JacobianMode::Analytic),
-        "fd" => Ok(JacobianMode::FiniteDifference),
-        _ => Err(Error::value(format!(
-            "jacobian: expected \"analytic\" or \"fd\", got {s:?}"
-        ))),
-    }
-}
+/// ``jacobian=``.
+const JACOBIAN: Choices<JacobianMode> = Choices {
+    arg: "jacobian",
+    table: &[
+        ("analytic", JacobianMode::Analytic),
+        ("fd", JacobianMode::FiniteDifference),
+    ],
+};
 
-fn jacobian_str(j: JacobianMode) -> &'static str {
-    match j {
-        JacobianMode::Analytic => "analytic",
-        JacobianMode::FiniteDifference => "fd",
-    }
-}
+/// ``linear=``.
+const LINEAR: Choices<LinearSolver> = Choices {
+    arg: "linear",
+    table: &[
+        ("schur", LinearSolver::Schur),
+        ("dense", LinearSolver::Dense),
+    ],
+};
 
-fn linear_from_str(s: &str) -> Result<LinearSolver> {
-    match s {
-        "schur" => Ok(LinearSolver::Schur),
-        "dense" => Ok(LinearSolver::Dense),
-        _ => Err(Error::value(format!(
-            "linear: expected \"schur\" or \"dense\", got {s:?}"
-        ))),
-    }
-}
-
-fn linear_str(l: LinearSolver) -> &'static str {
-    match l {
-        LinearSolver::Schur => "schur",
-        LinearSolver::Dense => "dense",
-    }
-}
-
-fn termination_str(t: Termination) -> &'static str {
-    match t {
-        Termination::SmallCost => "small_cost",
-        Termination::SmallReduction => "small_reduction",
-        Termination::SmallStep => "small_step",
-        Termination::MaxIterations => "max_iterations",
-        Termination::Stalled => "stalled",
-        Termination::Stopped => "stopped",
-    }
-}
+/// The ``termination`` of a run (output only).
+const TERMINATION: Choices<Termination> = Choices {
+    arg: "termination",
+    table: &[
+        ("small_cost", Termination::SmallCost),
+        ("small_reduction", Termination::SmallReduction),
+        ("small_step", Termination::SmallStep),
+        ("max_iterations", Termination::MaxIterations),
+        ("stalled", Termination::Stalled),
+        ("stopped", Termination::Stopped),
+    ],
+};
 
 /// The library's default solve options as a dict (the keyword arguments of :func:`solve`).
 #[pyfunction]
@@ -66,8 +53,8 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("tolerance", o.lm.tolerance)?;
     d.set_item("max_iterations", o.lm.max_iterations)?;
-    d.set_item("jacobian", jacobian_str(o.lm.jacobian))?;
-    d.set_item("linear", linear_str(o.lm.linear))?;
+    d.set_item("jacobian", JACOBIAN.name(o.lm.jacobian))?;
+    d.set_item("linear", LINEAR.name(o.lm.linear))?;
     d.set_item("initial_lambda", o.lm.initial_lambda)?;
     d.set_item("cost_floor", o.lm.cost_floor)?;
     d.set_item("rot_scale", o.rot_scale)?;
@@ -180,7 +167,7 @@ impl PySolution {
             d.set_item("iterations", r.iterations)?;
             d.set_item("initial_cost", r.initial_cost)?;
             d.set_item("final_cost", r.final_cost)?;
-            d.set_item("termination", termination_str(r.termination))?;
+            d.set_item("termination", TERMINATION.name(r.termination))?;
             d.set_item("converged", r.termination.converged())?;
             d.set_item("seconds", r.seconds)?;
             let costs: Vec<f64> = r.history.iter().map(|i| i.cost).collect();
@@ -390,10 +377,10 @@ pub fn solve(
         o.lm.max_iterations = v;
     }
     if let Some(v) = jacobian {
-        o.lm.jacobian = jacobian_from_str(v)?;
+        o.lm.jacobian = JACOBIAN.parse(v)?;
     }
     if let Some(v) = linear {
-        o.lm.linear = linear_from_str(v)?;
+        o.lm.linear = LINEAR.parse(v)?;
     }
     if let Some(v) = initial_lambda {
         o.lm.initial_lambda = v;

@@ -6,25 +6,15 @@ use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 
 use crate::arrays::{self, ArrayIn};
+use crate::choice::Choices;
 use crate::error::{Error, Result};
 use crate::kin::PyTreeModel;
 
-fn frame_from_str(s: &str) -> Result<PoseFrame> {
-    match s {
-        "model" => Ok(PoseFrame::Model),
-        "camera" => Ok(PoseFrame::Camera),
-        _ => Err(Error::value(format!(
-            "pose_frame: expected \"model\" or \"camera\", got {s:?}"
-        ))),
-    }
-}
-
-fn frame_str(f: PoseFrame) -> &'static str {
-    match f {
-        PoseFrame::Model => "model",
-        PoseFrame::Camera => "camera",
-    }
-}
+/// ``pose_frame=``.
+const POSE_FRAME: Choices<PoseFrame> = Choices {
+    arg: "pose_frame",
+    table: &[("model", PoseFrame::Model), ("camera", PoseFrame::Camera)],
+};
 
 /// Poses `(m, b, 4, 4)` (NaN matrices = not observed) as `poses[branch][frame]`.
 pub fn poses_from_array(
@@ -93,7 +83,7 @@ impl PyTask {
         let p = poses_from_array("poses", &branches, &poses)?;
         let mut t = Task::from_poses(branches, Vec::new());
         t.poses = p;
-        t.pose_frame = frame_from_str(pose_frame)?;
+        t.pose_frame = POSE_FRAME.parse(pose_frame)?;
         t.frame_names = frame_names.unwrap_or_default();
         t.validate("task")?;
         Ok(Self(t))
@@ -114,7 +104,7 @@ impl PyTask {
     /// ``"model"`` or ``"camera"``: the frame the poses are expressed in.
     #[getter]
     fn pose_frame(&self) -> &'static str {
-        frame_str(self.0.pose_frame)
+        POSE_FRAME.name(self.0.pose_frame)
     }
 
     /// Per-frame labels (empty when none were given).
@@ -231,7 +221,7 @@ impl PyTask {
             self.0.branches,
             self.0.n_frames(),
             self.0.n_frames() * self.0.branches.len(),
-            frame_str(self.0.pose_frame),
+            POSE_FRAME.name(self.0.pose_frame),
             self.0.truth.is_some()
         )
     }

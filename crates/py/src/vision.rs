@@ -19,35 +19,50 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::arrays;
+use crate::choice::Choices;
 use crate::error::{Error, Result};
 use crate::task::PyTask;
 
-/// Branch order of the task (the kinematic model's).
-const BRANCHES: [(Finger, &str); 5] = [
-    (Finger::Index, "index"),
-    (Finger::Middle, "middle"),
-    (Finger::Third, "third"),
-    (Finger::Fourth, "fourth"),
-    (Finger::Thumb, "thumb"),
-];
+/// Finger names, in the task's branch order (the kinematic model's).
+const FINGER: Choices<Finger> = Choices {
+    arg: "finger",
+    table: &[
+        ("index", Finger::Index),
+        ("middle", Finger::Middle),
+        ("third", Finger::Third),
+        ("fourth", Finger::Fourth),
+        ("thumb", Finger::Thumb),
+    ],
+};
 
-fn finger_name(f: Finger) -> &'static str {
-    match f {
-        Finger::Thumb => "thumb",
-        Finger::Index => "index",
-        Finger::Middle => "middle",
-        Finger::Third => "third",
-        Finger::Fourth => "fourth",
-    }
-}
+/// Observation quality (output only).
+const QUALITY: Choices<Quality> = Choices {
+    arg: "quality",
+    table: &[
+        ("good", Quality::Good),
+        ("ambiguous", Quality::Ambiguous),
+        ("high_error", Quality::HighError),
+    ],
+};
 
-fn quality_name(q: Quality) -> &'static str {
-    match q {
-        Quality::Good => "good",
-        Quality::Ambiguous => "ambiguous",
-        Quality::HighError => "high_error",
-    }
-}
+/// ``mode=``.
+const MODE: Choices<MarkerMode> = Choices {
+    arg: "mode",
+    table: &[
+        ("contour", MarkerMode::Contour),
+        ("thesis", MarkerMode::Thesis),
+    ],
+};
+
+/// ``method=``.
+const METHOD: Choices<PoseMethod> = Choices {
+    arg: "method",
+    table: &[
+        ("ippe", PoseMethod::Ippe),
+        ("rpp", PoseMethod::Rpp),
+        ("oi", PoseMethod::OrthogonalIteration),
+    ],
+};
 
 fn usable(f: &FrameObservation, finger: Finger, keep_flagged: bool) -> bool {
     f.finger(finger)
@@ -95,8 +110,8 @@ impl PyTracking {
                 let d = PyDict::new(py);
                 d.set_item("frame", f.index)?;
                 d.set_item("name", self.names.get(f.index).cloned().unwrap_or_default())?;
-                d.set_item("finger", finger_name(m.finger))?;
-                d.set_item("quality", quality_name(m.quality))?;
+                d.set_item("finger", FINGER.name(m.finger))?;
+                d.set_item("quality", QUALITY.name(m.quality))?;
                 let c: Vec<f64> = m.corners_px.iter().flat_map(|p| [p.x, p.y]).collect();
                 d.set_item("corners_px", arrays::to_py(py, c, &[4, 2])?)?;
                 d.set_item(
@@ -189,25 +204,8 @@ pub fn track(
             "marker_size: must be a positive number of millimetres, got {marker_size}"
         )));
     }
-    let mode = match mode {
-        "contour" => MarkerMode::Contour,
-        "thesis" => MarkerMode::Thesis,
-        _ => {
-            return Err(Error::value(format!(
-                "mode: expected \"contour\" or \"thesis\", got {mode:?}"
-            )))
-        }
-    };
-    let method = match method {
-        "ippe" => PoseMethod::Ippe,
-        "rpp" => PoseMethod::Rpp,
-        "oi" => PoseMethod::OrthogonalIteration,
-        _ => {
-            return Err(Error::value(format!(
-                "method: expected \"ippe\", \"rpp\" or \"oi\", got {method:?}"
-            )))
-        }
-    };
+    let mode = MODE.parse(mode)?;
+    let method = METHOD.parse(method)?;
     let cam = py.detach(|| Camera::from_file(&camera))?;
     let seq = py.detach(|| ImageSequence::open(&images))?;
     let opts = TrackOptions {
@@ -263,9 +261,10 @@ pub fn track(
         ),
         None => (0..frames.len()).collect(),
     };
-    let poses = BRANCHES
+    let poses = FINGER
+        .table
         .iter()
-        .map(|(f, _)| {
+        .map(|(_, f)| {
             keep.iter()
                 .map(|&i| {
                     frames[i]
@@ -278,7 +277,7 @@ pub fn track(
         .collect();
     let task = Task {
         schema: TASK_SCHEMA.to_string(),
-        branches: BRANCHES.iter().map(|(_, n)| n.to_string()).collect(),
+        branches: FINGER.table.iter().map(|(n, _)| n.to_string()).collect(),
         pose_frame: PoseFrame::Camera,
         frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
         poses,

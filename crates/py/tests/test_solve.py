@@ -116,6 +116,23 @@ def test_keyboard_interrupt_returns_the_best_so_far(synthetic):
     assert sum(r["iterations"] for r in sol.runs) <= 2
 
 
+def test_keyboard_interrupt_from_the_callback_returns_the_best_so_far(synthetic):
+    _, _, task = synthetic
+    calls = []
+
+    def interrupt_at_third(p):
+        calls.append(p["cost"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    sol = hs.solve(task, hs.nominal_hand(), progress=interrupt_at_third, restarts=0)
+    assert sol.interrupted and sol.stopped and len(calls) == 3
+    assert sum(r["iterations"] for r in sol.runs) == 3
+    # the best so far: the cost after the last iteration the solver accepted
+    assert sol.cost <= min(calls) * (1 + 1e-12)
+    assert np.isfinite(sol.rms_position)
+
+
 def test_options_are_checked(synthetic):
     _, _, task = synthetic
     hand = hs.nominal_hand()

@@ -14,8 +14,9 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
   folders), :func:`save_task_thesis`.
 * Tracking an image sequence with a camera file: :func:`track` -> :class:`Tracking`
   (its ``task`` goes to :func:`solve`).
-* Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; system dimensions
-  :func:`dims`, :func:`tree_dims` -> :class:`Dims`.
+* Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; :func:`solve_ga`
+  (the hybrid genetic algorithm) -> :class:`GaResult` with :class:`GaSolution` s; system
+  dimensions :func:`dims`, :func:`tree_dims` -> :class:`Dims`.
 
 Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
 ``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
@@ -42,6 +43,8 @@ from ._native import (
     UNIT_TOLERANCE,
     Dims,
     DualQuat,
+    GaResult,
+    GaSolution,
     HandsynthError,
     Line,
     ScrewMotion,
@@ -56,6 +59,8 @@ __all__ = [
     "UNIT_TOLERANCE",
     "Dims",
     "DualQuat",
+    "GaResult",
+    "GaSolution",
     "HandsynthError",
     "Line",
     "ScrewMotion",
@@ -83,6 +88,8 @@ __all__ = [
     "track",
     "solve",
     "solve_defaults",
+    "solve_ga",
+    "solve_ga_defaults",
     "subject_defaults",
     "tree_dims",
 ]
@@ -300,6 +307,86 @@ def solve(
 @_doc_from(_native.solve_defaults)
 def solve_defaults() -> Dict[str, Any]:
     return _native.solve_defaults()
+
+
+#: A progress callback of :func:`solve_ga`: receives one dict per generation, returns True
+#: to stop.
+GaProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
+
+
+@_doc_from(_native.solve_ga)
+def solve_ga(
+    task: Task,
+    *,
+    init: Union[str, TreeModel] = "random",
+    population: int = 20,
+    generations: int = 1000,
+    time_limit: Optional[float] = None,
+    seed: int = 0,
+    threads: Optional[int] = None,
+    islands: int = 1,
+    migration_rate: float = 0.01,
+    variant: str = "ga",
+    crossover_rate: float = 0.1,
+    mutation_rate: float = 0.5,
+    mutation_sigma: float = 0.1,
+    elite_fraction: float = 0.05,
+    fitness: str = "inverse",
+    target_fitness: float = 1e12,
+    stop_at_target: bool = True,
+    local_search: bool = True,
+    local_iterations: int = 60,
+    prior: float = 1.0,
+    seed_fraction: float = 0.5,
+    seed_sigma: float = 0.02,
+    rot_scale: float = 50.0,
+    distinct_tolerance: float = 1e-3,
+    checkpoint: Optional[PathLike] = None,
+    checkpoint_every: int = 5,
+    checkpoint_seconds: Optional[float] = 60.0,
+    resume: bool = False,
+    solutions: int = 5,
+    progress: Optional[GaProgressCallback] = None,
+) -> GaResult:
+    # The defaults above are the library's (tests/test_ga.py checks them against
+    # solve_ga_defaults()).
+    return _native.solve_ga(
+        task,
+        init=init,
+        population=population,
+        generations=generations,
+        time_limit=time_limit,
+        seed=seed,
+        threads=threads,
+        islands=islands,
+        migration_rate=migration_rate,
+        variant=variant,
+        crossover_rate=crossover_rate,
+        mutation_rate=mutation_rate,
+        mutation_sigma=mutation_sigma,
+        elite_fraction=elite_fraction,
+        fitness=fitness,
+        target_fitness=target_fitness,
+        stop_at_target=stop_at_target,
+        local_search=local_search,
+        local_iterations=local_iterations,
+        prior=prior,
+        seed_fraction=seed_fraction,
+        seed_sigma=seed_sigma,
+        rot_scale=rot_scale,
+        distinct_tolerance=distinct_tolerance,
+        checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every,
+        checkpoint_seconds=checkpoint_seconds,
+        resume=resume,
+        solutions=solutions,
+        progress=progress,
+    )
+
+
+@_doc_from(_native.solve_ga_defaults)
+def solve_ga_defaults() -> Dict[str, Any]:
+    return _native.solve_ga_defaults()
 
 
 @_doc_from(_native.dims)

@@ -310,6 +310,87 @@ def solve(
 ) -> Solution: ...
 def solve_defaults() -> Dict[str, Any]: ...
 
+class GaSolution:
+    """One distinct exact solution found by solve_ga()."""
+
+    @property
+    def model(self) -> TreeModel: ...
+    @property
+    def angles(self) -> NDArray[np.float64]: ...
+    @property
+    def error(self) -> float: ...
+    @property
+    def fitness(self) -> float: ...
+    @property
+    def found_at(self) -> int: ...
+    @property
+    def hits(self) -> int: ...
+
+class GaResult:
+    """The result of solve_ga(): best mechanism, distinct exact solutions, fitness history."""
+
+    @property
+    def model(self) -> TreeModel: ...
+    @property
+    def angles(self) -> NDArray[np.float64]: ...
+    @property
+    def error(self) -> float: ...
+    @property
+    def fitness(self) -> float: ...
+    @property
+    def solved(self) -> bool: ...
+    @property
+    def termination(self) -> str: ...
+    @property
+    def interrupted(self) -> bool: ...
+    @property
+    def generations(self) -> int: ...
+    @property
+    def seconds(self) -> float: ...
+    @property
+    def distinct_solutions(self) -> int: ...
+    @property
+    def solutions(self) -> List[GaSolution]: ...
+    @property
+    def history(self) -> Dict[str, NDArray[Any]]: ...
+    @property
+    def options(self) -> Dict[str, Any]: ...
+
+def solve_ga(
+    task: Task,
+    *,
+    init: Union[str, TreeModel, None] = None,
+    population: Optional[int] = None,
+    generations: Optional[int] = None,
+    time_limit: Optional[float] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    islands: Optional[int] = None,
+    migration_rate: Optional[float] = None,
+    variant: Optional[str] = None,
+    crossover_rate: Optional[float] = None,
+    mutation_rate: Optional[float] = None,
+    mutation_sigma: Optional[float] = None,
+    elite_fraction: Optional[float] = None,
+    fitness: Optional[str] = None,
+    target_fitness: Optional[float] = None,
+    stop_at_target: Optional[bool] = None,
+    local_search: Optional[bool] = None,
+    local_iterations: Optional[int] = None,
+    prior: Optional[float] = None,
+    seed_fraction: Optional[float] = None,
+    seed_sigma: Optional[float] = None,
+    rot_scale: Optional[float] = None,
+    distinct_tolerance: Optional[float] = None,
+    checkpoint: Optional[_Path] = None,
+    checkpoint_every: Optional[int] = None,
+    checkpoint_seconds: Optional[float] = ...,
+    resume: bool = False,
+    solutions: Optional[int] = None,
+    progress: Optional[Callable[[Dict[str, Any]], Optional[bool]]] = None,
+) -> GaResult: ...
+def solve_ga_defaults() -> Dict[str, Any]: ...
+
 class Dims:
     """System dimensions of the design equations (thesis Table 5.2)."""
 

@@ -1,0 +1,796 @@
+//! The hybrid genetic algorithm (`handsynth_synth::ga`) as :func:`solve_ga`.
+//!
+//! The set-up of a GA run from a task and a starting point (topology, design equations,
+//! reference model, prior, seeded individuals) follows `handsynth solve -S ga`
+//! (crates/cli/src/cmd/solve_ga.rs); it lives in the binary, so it is repeated here until
+//! handsynth-synth offers it as one function (see the crate docs).
+//!
+//! # Threads, the GIL and Ctrl-C
+//! The run happens on a worker thread inside its own rayon pool (`threads`), with the GIL
+//! released. The worker attaches once per generation to call the progress callback. The
+//! calling thread waits for the worker and attaches every [`SIGNAL_POLL`] to run
+//! `Python::check_signals`: Python runs signal handlers only on the main thread, and the
+//! engine's stop flag is polled between generations, so Ctrl-C ends the run at the end of the
+//! current generation with the best found so far (`interrupted = True`).
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use handsynth_kinematics::{nominal_hand, Task, TreeModel};
+use handsynth_synth::ga::{
+    self, FitnessMode, GaOptions, GaState, GaTermination, GenerationStats, MechanismGa, RandomBox,
+    Variant,
+};
+use handsynth_synth::{check_frames, fitted_model, initialise, LmOptions, Prior, Problem, State};
+use numpy::{IntoPyArray, PyArrayDyn};
+use pyo3::exceptions::PyKeyboardInterrupt;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays;
+use crate::choice::Choices;
+use crate::error::{Error, Result};
+use crate::kin::PyTreeModel;
+use crate::task::PyTask;
+
+/// How often the waiting thread checks for Ctrl-C.
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// ``fitness=``.
+const FITNESS: Choices<FitnessMode> = Choices {
+    arg: "fitness",
+    table: &[
+        ("inverse", FitnessMode::Inverse),
+        ("linear", FitnessMode::Linear),
+    ],
+};
+
+/// ``variant=``.
+const VARIANT: Choices<Variant> = Choices {
+    arg: "variant",
+    table: &[("ga", Variant::Genetic), ("de", Variant::Differential)],
+};
+
+/// The ``termination`` of a run (output only).
+const TERMINATION: Choices<GaTermination> = Choices {
+    arg: "termination",
+    table: &[
+        ("target_reached", GaTermination::TargetReached),
+        ("generation_limit", GaTermination::GenerationLimit),
+        ("time_limit", GaTermination::TimeLimit),
+        ("interrupted", GaTermination::Interrupted),
+    ],
+};
+
+/// The defaults of :func:`solve_ga` that differ from `GaOptions::default()` (Table B.1's
+/// pure GA): those of `handsynth solve -S ga`, a small hybrid population.
+fn hybrid_defaults() -> GaOptions {
+    GaOptions {
+        population: 20,
+        local_search: true,
+        local_iterations: 60,
+        checkpoint_every_generations: 5,
+        checkpoint_every: Some(Duration::from_secs_f64(DEFAULT_CHECKPOINT_SECONDS)),
+        ..GaOptions::default()
+    }
+}
+
+/// Defaults of the set-up around the engine (those of `handsynth solve -S ga`).
+const DEFAULT_PRIOR: f64 = 1.0;
+const DEFAULT_SEED_FRACTION: f64 = 0.5;
+const DEFAULT_SEED_SIGMA: f64 = 0.02;
+const DEFAULT_SOLUTIONS: usize = 5;
+const DEFAULT_ROT_SCALE: f64 = 50.0;
+const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
+
+/// The defaults of :func:`solve_ga`'s keyword arguments as a dict.
+#[pyfunction]
+pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let o = hybrid_defaults();
+    let d = PyDict::new(py);
+    d.set_item("init", "random")?;
+    d.set_item("population", o.population)?;
+    d.set_item("generations", o.generations)?;
+    d.set_item("time_limit", o.time_limit.map(|t| t.as_secs_f64()))?;
+    d.set_item("seed", o.seed)?;
+    d.set_item("threads", None::<usize>)?;
+    d.set_item("islands", o.islands)?;
+    d.set_item("migration_rate", o.migration_rate)?;
+    d.set_item("variant", VARIANT.name(o.variant))?;
+    d.set_item("crossover_rate", o.crossover_rate)?;
+    d.set_item("mutation_rate", o.mutation_rate)?;
+    d.set_item("mutation_sigma", o.mutation_sigma)?;
+    d.set_item("elite_fraction", o.elite_fraction)?;
+    d.set_item("fitness", FITNESS.name(o.fitness))?;
+    d.set_item("target_fitness", o.target_fitness)?;
+    d.set_item("stop_at_target", o.stop_at_target)?;
+    d.set_item("local_search", o.local_search)?;
+    d.set_item("local_iterations", o.local_iterations)?;
+    d.set_item("prior", DEFAULT_PRIOR)?;
+    d.set_item("seed_fraction", DEFAULT_SEED_FRACTION)?;
+    d.set_item("seed_sigma", DEFAULT_SEED_SIGMA)?;
+    d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
+    d.set_item("distinct_tolerance", o.archive_tolerance)?;
+    d.set_item("checkpoint", None::<PathBuf>)?;
+    d.set_item("checkpoint_every", o.checkpoint_every_generations)?;
+    d.set_item(
+        "checkpoint_seconds",
+        o.checkpoint_every.map(|t| t.as_secs_f64()),
+    )?;
+    d.set_item("resume", false)?;
+    d.set_item("solutions", DEFAULT_SOLUTIONS)?;
+    Ok(d)
+}
+
+/// A model and the angles it moves through; the result of decoding one individual.
+struct Decoded {
+    model: TreeModel,
+    /// Per frame (frame 1 included, zeros), relative to frame 1.
+    angles: Vec<Vec<f64>>,
+    error: f64,
+    fitness: f64,
+}
+
+fn angles_to_py<'py>(py: Python<'py>, a: &[Vec<f64>]) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+    let r = a.first().map_or(0, Vec::len);
+    arrays::to_py(py, a.iter().flatten().copied().collect(), &[a.len(), r])
+}
+
+/// One distinct exact solution found by :func:`solve_ga`.
+#[pyclass(name = "GaSolution", module = "handsynth", frozen)]
+pub struct PyGaSolution {
+    d: Decoded,
+    found_at: u64,
+    hits: u64,
+}
+
+#[pymethods]
+impl PyGaSolution {
+    /// The mechanism, in the data's frame, reference configuration frame 1 (as
+    /// :attr:`Solution.model`).
+    #[getter]
+    fn model(&self) -> PyTreeModel {
+        PyTreeModel(self.d.model.clone())
+    }
+
+    /// Joint angles (rad) of every frame relative to frame 1, shape (m, r); row 0 is zeros.
+    #[getter]
+    fn angles<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+        angles_to_py(py, &self.d.angles)
+    }
+
+    /// Summed squared error of the design equations (thesis eq. 5.7).
+    #[getter]
+    fn error(&self) -> f64 {
+        self.d.error
+    }
+
+    /// Inverse fitness ``1 / error`` (thesis eq. 5.9).
+    #[getter]
+    fn fitness(&self) -> f64 {
+        self.d.fitness
+    }
+
+    /// Generation at which it was first found.
+    #[getter]
+    fn found_at(&self) -> u64 {
+        self.found_at
+    }
+
+    /// How many individuals landed on it.
+    #[getter]
+    fn hits(&self) -> u64 {
+        self.hits
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "GaSolution(error={:.3e}, found_at={}, hits={})",
+            self.d.error, self.found_at, self.hits
+        )
+    }
+}
+
+/// The result of :func:`solve_ga`: the best mechanism found, the distinct exact solutions and
+/// the fitness history.
+#[pyclass(name = "GaResult", module = "handsynth", frozen)]
+pub struct PyGaResult {
+    best: Decoded,
+    termination: GaTermination,
+    interrupted: bool,
+    generations: u64,
+    seconds: f64,
+    distinct: usize,
+    solutions: Vec<Py<PyGaSolution>>,
+    history: Vec<GenerationStats>,
+    options: GaOptions,
+}
+
+#[pymethods]
+impl PyGaResult {
+    /// The best mechanism found (exact or not), in the data's frame, reference configuration
+    /// frame 1.
+    #[getter]
+    fn model(&self) -> PyTreeModel {
+        PyTreeModel(self.best.model.clone())
+    }
+
+    /// Joint angles (rad) of the best individual, every frame relative to frame 1, shape
+    /// (m, r); row 0 is zeros.
+    #[getter]
+    fn angles<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+        angles_to_py(py, &self.best.angles)
+    }
+
+    /// Summed squared error of the best individual (thesis eq. 5.7).
+    #[getter]
+    fn error(&self) -> f64 {
+        self.best.error
+    }
+
+    /// Inverse fitness of the best individual, ``1 / error`` (thesis eq. 5.9); at or above
+    /// ``target_fitness`` it is an exact solution.
+    #[getter]
+    fn fitness(&self) -> f64 {
+        self.best.fitness
+    }
+
+    /// True when the best fitness reached ``target_fitness``.
+    #[getter]
+    fn solved(&self) -> bool {
+        self.best.fitness >= self.options.target_fitness
+    }
+
+    /// Why the run stopped: ``"target_reached"``, ``"generation_limit"``, ``"time_limit"`` or
+    /// ``"interrupted"`` (the callback or Ctrl-C).
+    #[getter]
+    fn termination(&self) -> &'static str {
+        TERMINATION.name(self.termination)
+    }
+
+    /// True when KeyboardInterrupt (Ctrl-C or raised by the callback) stopped the run; the
+    /// result is the best found so far.
+    #[getter]
+    fn interrupted(&self) -> bool {
+        self.interrupted
+    }
+
+    /// The last completed generation (0: the initial population).
+    #[getter]
+    fn generations(&self) -> u64 {
+        self.generations
+    }
+
+    /// Seconds of work, summed over resumptions.
+    #[getter]
+    fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Number of distinct exact solutions archived (``solutions`` holds the best of them).
+    #[getter]
+    fn distinct_solutions(&self) -> usize {
+        self.distinct
+    }
+
+    /// The best ``solutions`` (the keyword argument) distinct exact solutions, best first.
+    #[getter]
+    fn solutions(&self, py: Python<'_>) -> Vec<Py<PyGaSolution>> {
+        self.solutions.iter().map(|s| s.clone_ref(py)).collect()
+    }
+
+    /// Per generation (from 0, the initial population): a dict of 1-D arrays
+    /// ``generation``, ``best_fitness``, ``mean_fitness``, ``best_error``, ``archived``
+    /// (distinct solutions so far) and ``seconds`` (since the run began), thesis Fig. 5.1.
+    #[getter]
+    fn history<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
+        let h = &self.history;
+        let n = h.len();
+        let col = |f: &dyn Fn(&GenerationStats) -> f64| {
+            arrays::to_py(py, h.iter().map(f).collect(), &[n])
+        };
+        let d = PyDict::new(py);
+        d.set_item(
+            "generation",
+            h.iter()
+                .map(|s| s.generation)
+                .collect::<Vec<u64>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item("best_fitness", col(&|s| s.best_fitness)?)?;
+        d.set_item("mean_fitness", col(&|s| s.mean_fitness)?)?;
+        d.set_item("best_error", col(&|s| s.best_error)?)?;
+        d.set_item(
+            "archived",
+            h.iter()
+                .map(|s| s.archived as u64)
+                .collect::<Vec<u64>>()
+                .into_pyarray(py),
+        )?;
+        d.set_item("seconds", col(&|s| s.elapsed_secs)?)?;
+        Ok(d)
+    }
+
+    /// The engine options the run used (a resumed run's come from its checkpoint, except the
+    /// limits), as a dict.
+    #[getter]
+    fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = &self.options;
+        let d = PyDict::new(py);
+        d.set_item("population", o.population)?;
+        d.set_item("generations", o.generations)?;
+        d.set_item("time_limit", o.time_limit.map(|t| t.as_secs_f64()))?;
+        d.set_item("seed", o.seed)?;
+        d.set_item("islands", o.islands)?;
+        d.set_item("migration_rate", o.migration_rate)?;
+        d.set_item("variant", VARIANT.name(o.variant))?;
+        d.set_item("crossover_rate", o.crossover_rate)?;
+        d.set_item("mutation_rate", o.mutation_rate)?;
+        d.set_item("mutation_sigma", o.mutation_sigma)?;
+        d.set_item("elite_fraction", o.elite_fraction)?;
+        d.set_item("fitness", FITNESS.name(o.fitness))?;
+        d.set_item("target_fitness", o.target_fitness)?;
+        d.set_item("stop_at_target", o.stop_at_target)?;
+        d.set_item("local_search", o.local_search)?;
+        d.set_item("local_iterations", o.local_iterations)?;
+        d.set_item("distinct_tolerance", o.archive_tolerance)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "GaResult(dof={}, frames={}, fitness={:.3e}, termination={}, generations={}, distinct_solutions={}, seconds={:.2})",
+            self.best.model.dof(),
+            self.best.angles.len(),
+            self.best.fitness,
+            TERMINATION.name(self.termination),
+            self.generations,
+            self.distinct,
+            self.seconds
+        )
+    }
+}
+
+/// The dict passed to the progress callback.
+fn progress_dict<'py>(py: Python<'py>, s: &GenerationStats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("generation", s.generation)?;
+    d.set_item("best_fitness", s.best_fitness)?;
+    d.set_item("mean_fitness", s.mean_fitness)?;
+    d.set_item("best_error", s.best_error)?;
+    d.set_item("archived", s.archived)?;
+    d.set_item("seconds", s.elapsed_secs)?;
+    Ok(d)
+}
+
+/// A non-negative, finite number of seconds as a duration.
+fn seconds(what: &str, s: Option<f64>) -> Result<Option<Duration>> {
+    match s {
+        None => Ok(None),
+        Some(v) if v.is_finite() && v >= 0.0 => Ok(Some(Duration::from_secs_f64(v))),
+        Some(v) => Err(Error::value(format!(
+            "{what}: expected a non-negative number of seconds, got {v}"
+        ))),
+    }
+}
+
+/// Where the search starts.
+enum Init {
+    /// No anatomical knowledge: every individual drawn in a box around the data.
+    Random,
+    /// Part of the population seeded from this model, the local search pulled toward it.
+    Model(TreeModel),
+}
+
+fn init_from(init: &Bound<'_, PyAny>) -> Result<Init> {
+    if let Ok(m) = init.cast::<PyTreeModel>() {
+        return Ok(Init::Model(m.get().0.clone()));
+    }
+    match init.extract::<String>().ok().as_deref() {
+        Some("random") => Ok(Init::Random),
+        Some("nominal") => Ok(Init::Model(nominal_hand())),
+        _ => Err(Error::value(format!(
+            "init: expected \"random\", \"nominal\" or a TreeModel, got {}",
+            init.repr()
+                .map_or_else(|_| "?".to_string(), |r| r.to_string())
+        ))),
+    }
+}
+
+/// Everything a run needs besides the engine options, owned so that it can move to the
+/// worker thread.
+struct Setup {
+    init: Init,
+    prior: f64,
+    seed_fraction: f64,
+    seed_sigma: f64,
+    rot_scale: f64,
+    solutions: usize,
+    threads: usize,
+    checkpoint: Option<PathBuf>,
+    resume: bool,
+}
+
+/// What the worker hands back.
+struct RunOut {
+    best: Decoded,
+    termination: GaTermination,
+    state: GaState,
+    solutions: Vec<(Decoded, u64, u64)>,
+}
+
+/// The model and angles of an individual.
+fn decode(
+    ga: &MechanismGa<'_>,
+    problem: &Problem,
+    reference: &handsynth_synth::Initial,
+    ind: &ga::Individual,
+) -> Decoded {
+    let st: State = ga.decode(&ind.x);
+    let model = fitted_model(problem, &st, reference);
+    let mut angles = vec![vec![0.0; problem.n_joints()]];
+    angles.extend(st.angles.iter().cloned());
+    Decoded {
+        model,
+        angles,
+        error: ind.error,
+        fitness: ind.inverse_fitness(),
+    }
+}
+
+/// Sets up and runs the GA (on the calling thread, inside a pool of `s.threads`).
+fn run_ga(
+    task: &Task,
+    s: &Setup,
+    opts: &GaOptions,
+    stop: &AtomicBool,
+    mut observer: impl FnMut(&GenerationStats) -> bool + Send,
+) -> Result<RunOut> {
+    let anatomical = match &s.init {
+        Init::Random => None,
+        Init::Model(m) => Some(m),
+    };
+    let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
+    let full = anatomical.cloned().unwrap_or_else(nominal_hand);
+    let topology = full.select_branches(&names)?;
+    let problem = Problem::new(&topology, task, s.rot_scale)?;
+    check_frames(&problem)?;
+    // The starting model moved onto the data: the reference of the fitted models, the seeds
+    // and the prior.
+    let reference = initialise(anatomical.unwrap_or(&topology), task, s.rot_scale)?;
+    let prior = (anatomical.is_some() && s.prior > 0.0).then(|| Prior {
+        axes: reference.state.axes.clone(),
+        weight: s.prior,
+    });
+    let mut mech = MechanismGa::new(
+        &problem,
+        prior.as_ref(),
+        LmOptions::default(),
+        RandomBox::around(&problem),
+    );
+    if anatomical.is_some() {
+        mech = mech
+            .with_seeds(vec![reference.state.clone()], s.seed_fraction, s.seed_sigma)
+            .with_prior_schedule(vec![s.prior, s.prior * 1e-2, 0.0]);
+    }
+    let resume = match (&s.checkpoint, s.resume) {
+        (Some(p), true) => Some(GaState::load(p)?),
+        _ => None,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(s.threads)
+        .build()
+        .map_err(|e| Error::value(format!("threads: cannot start the thread pool: {e}")))?;
+    let outcome = pool.install(|| {
+        ga::run(
+            &mech,
+            opts,
+            resume,
+            s.checkpoint.as_deref(),
+            stop,
+            &mut observer,
+        )
+    })?;
+    let st = outcome.state;
+    let best = decode(&mech, &problem, &reference, &st.best);
+    let mut sols: Vec<_> = st.archive.solutions.iter().collect();
+    sols.sort_by(|a, b| a.individual.error.total_cmp(&b.individual.error));
+    let solutions = sols
+        .into_iter()
+        .take(s.solutions)
+        .map(|a| {
+            (
+                decode(&mech, &problem, &reference, &a.individual),
+                a.found_at,
+                a.hits,
+            )
+        })
+        .collect();
+    Ok(RunOut {
+        best,
+        termination: outcome.termination,
+        state: st,
+        solutions,
+    })
+}
+
+/// Searches for exact solutions of the design equations (thesis eq. 4.29) with the hybrid
+/// genetic algorithm of thesis §5.3.2-5.3.3 and App. B: each individual is every joint axis
+/// (a direction and a point) and every joint's angles across frames 2..m, bred by
+/// fitness-proportional selection, gene-swap crossover, mutation and elitism (or
+/// differential evolution), on one or more islands, and moved to its local minimum by
+/// Levenberg-Marquardt before it is ranked. The result is the same for a given ``seed``
+/// whatever the number of threads.
+///
+/// Parameters
+/// ----------
+/// task : Task
+///     The measured poses; frame 1 (index 0) is the reference and must observe every branch.
+///     Its branches are the ones solved (e.g. a task of index and middle only).
+/// init : {"random", "nominal"} or TreeModel
+///     ``"random"``: no anatomical knowledge, individuals drawn in a box around the data (the
+///     exact solutions found need not look like a hand, thesis Fig. 5.2). ``"nominal"`` or a
+///     model: a ``seed_fraction`` of the first population starts from that model moved onto
+///     the data, and the local search is pulled toward it by ``prior``.
+/// population : int
+///     Individuals per island (thesis ``-p``).
+/// generations : int
+///     Generation limit (``-g``).
+/// time_limit : float, optional
+///     Wall-clock limit, s (``-T``); None: none.
+/// seed : int
+///     Seed of every random stream.
+/// threads : int, optional
+///     Threads evaluating individuals; None: all cores. Does not change the result.
+/// islands : int
+///     Number of islands (``-A``).
+/// migration_rate : float
+///     Fraction of an island's best sent to the next island each generation (``-M``).
+/// variant : {"ga", "de"}
+///     Genetic breeding, or differential evolution (``-E``).
+/// crossover_rate : float
+///     Probability that a selected pair is crossed over (``-C``); with ``"de"`` the
+///     per-chromosome crossover probability CR.
+/// mutation_rate : float
+///     Probability that a child is mutated (``-m``); with ``"de"`` the differential weight F.
+/// mutation_sigma : float
+///     Standard deviation of a mutation (times the chromosome's scale).
+/// elite_fraction : float
+///     Fraction of each island copied unchanged into the next generation.
+/// fitness : {"inverse", "linear"}
+///     ``1 / error`` (thesis eq. 5.9, ``-i``) or ``worst error − error`` in the generation.
+/// target_fitness : float
+///     Fitness of an exact solution (``-F``, thesis §5.4: 1e12).
+/// stop_at_target : bool
+///     Stop at the first exact solution; False: run on to a limit, collecting distinct ones.
+/// local_search : bool
+///     Hybrid (``-N``): LM moves each individual to its local minimum before ranking.
+/// local_iterations : int
+///     LM iterations per individual and generation.
+/// prior : float
+///     Weight of the pull toward the ``init`` model in the local search (relaxed to zero
+///     within each polish); 0 disables it. Ignored with ``init="random"``.
+/// seed_fraction : float
+///     Fraction of the first population started from the ``init`` model.
+/// seed_sigma : float
+///     Perturbation of the seeded individuals: rad for directions and angles, ×10 mm for
+///     points.
+/// rot_scale : float
+///     ``ℓ``, mm per rad, weighing rotation against position errors.
+/// distinct_tolerance : float
+///     Two exact solutions whose axes differ by less than this (mm, directions weighed by
+///     ``rot_scale``) are one solution.
+/// checkpoint : path, optional
+///     File the whole state is written to atomically (every ``checkpoint_every``
+///     generations, every ``checkpoint_seconds``, and at the end, Ctrl-C included).
+/// checkpoint_every : int
+///     Generations between checkpoints (0: not by count).
+/// checkpoint_seconds : float, optional
+///     Seconds between checkpoints; None: not by time.
+/// resume : bool
+///     Continue the run saved in ``checkpoint`` exactly as if it had not stopped (its options
+///     are kept, except the limits and the checkpoint cadence, which come from this call).
+/// solutions : int
+///     How many of the best distinct exact solutions to return as models.
+/// progress : callable, optional
+///     Called after every generation with a dict (``generation``, ``best_fitness``,
+///     ``mean_fitness``, ``best_error``, ``archived``, ``seconds``); returning ``True``
+///     stops the run. KeyboardInterrupt raised in it stops the run like Ctrl-C; any other
+///     exception stops it and is re-raised.
+///
+/// Returns
+/// -------
+/// GaResult
+///     KeyboardInterrupt (Ctrl-C) stops the run at the end of the current generation and
+///     returns the best so far, with ``interrupted`` set. The GIL is released while the GA
+///     runs.
+#[pyfunction]
+#[pyo3(signature = (
+    task, *, init = None, population = None, generations = None, time_limit = None,
+    seed = None, threads = None, islands = None, migration_rate = None, variant = None,
+    crossover_rate = None, mutation_rate = None, mutation_sigma = None, elite_fraction = None,
+    fitness = None, target_fitness = None, stop_at_target = None, local_search = None,
+    local_iterations = None, prior = None, seed_fraction = None, seed_sigma = None,
+    rot_scale = None, distinct_tolerance = None, checkpoint = None, checkpoint_every = None,
+    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, solutions = None, progress = None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve_ga(
+    py: Python<'_>,
+    task: &PyTask,
+    init: Option<&Bound<'_, PyAny>>,
+    population: Option<usize>,
+    generations: Option<u64>,
+    time_limit: Option<f64>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    islands: Option<usize>,
+    migration_rate: Option<f64>,
+    variant: Option<&str>,
+    crossover_rate: Option<f64>,
+    mutation_rate: Option<f64>,
+    mutation_sigma: Option<f64>,
+    elite_fraction: Option<f64>,
+    fitness: Option<&str>,
+    target_fitness: Option<f64>,
+    stop_at_target: Option<bool>,
+    local_search: Option<bool>,
+    local_iterations: Option<usize>,
+    prior: Option<f64>,
+    seed_fraction: Option<f64>,
+    seed_sigma: Option<f64>,
+    rot_scale: Option<f64>,
+    distinct_tolerance: Option<f64>,
+    checkpoint: Option<PathBuf>,
+    checkpoint_every: Option<u64>,
+    checkpoint_seconds: Option<f64>,
+    resume: bool,
+    solutions: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> Result<PyGaResult> {
+    let d = hybrid_defaults();
+    let opts = GaOptions {
+        population: population.unwrap_or(d.population),
+        generations: generations.unwrap_or(d.generations),
+        elite_fraction: elite_fraction.unwrap_or(d.elite_fraction),
+        crossover_rate: crossover_rate.unwrap_or(d.crossover_rate),
+        mutation_rate: mutation_rate.unwrap_or(d.mutation_rate),
+        mutation_sigma: mutation_sigma.unwrap_or(d.mutation_sigma),
+        fitness: fitness.map_or(Ok(d.fitness), |s| FITNESS.parse(s))?,
+        target_fitness: target_fitness.unwrap_or(d.target_fitness),
+        stop_at_target: stop_at_target.unwrap_or(d.stop_at_target),
+        local_search: local_search.unwrap_or(d.local_search),
+        local_iterations: local_iterations.unwrap_or(d.local_iterations),
+        variant: variant.map_or(Ok(d.variant), |s| VARIANT.parse(s))?,
+        islands: islands.unwrap_or(d.islands),
+        migration_rate: migration_rate.unwrap_or(d.migration_rate),
+        time_limit: seconds("time_limit", time_limit)?,
+        seed: seed.unwrap_or(d.seed),
+        checkpoint_every_generations: checkpoint_every.unwrap_or(d.checkpoint_every_generations),
+        checkpoint_every: seconds("checkpoint_seconds", checkpoint_seconds)?,
+        archive_tolerance: distinct_tolerance.unwrap_or(d.archive_tolerance),
+    };
+    opts.validate()?;
+    let setup = Setup {
+        init: match init {
+            None => Init::Random,
+            Some(i) => init_from(i)?,
+        },
+        prior: prior.unwrap_or(DEFAULT_PRIOR),
+        seed_fraction: seed_fraction.unwrap_or(DEFAULT_SEED_FRACTION),
+        seed_sigma: seed_sigma.unwrap_or(DEFAULT_SEED_SIGMA),
+        rot_scale: rot_scale.unwrap_or(DEFAULT_ROT_SCALE),
+        solutions: solutions.unwrap_or(DEFAULT_SOLUTIONS),
+        threads: threads.unwrap_or(0),
+        checkpoint,
+        resume,
+    };
+    for (v, what) in [(setup.prior, "prior"), (setup.seed_sigma, "seed_sigma")] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(Error::value(format!(
+                "{what}: expected a finite non-negative number, got {v}"
+            )));
+        }
+    }
+    if !(0.0..=1.0).contains(&setup.seed_fraction) {
+        return Err(Error::value(format!(
+            "seed_fraction: expected a number in [0, 1], got {}",
+            setup.seed_fraction
+        )));
+    }
+    if !(setup.rot_scale.is_finite() && setup.rot_scale > 0.0) {
+        return Err(Error::value(format!(
+            "rot_scale: expected a positive number of mm per rad, got {}",
+            setup.rot_scale
+        )));
+    }
+    if setup.resume && setup.checkpoint.is_none() {
+        return Err(Error::value(
+            "resume: needs checkpoint= (the file to resume from)",
+        ));
+    }
+
+    let task = &task.0;
+    let stop = AtomicBool::new(false);
+    let mut raised: Option<PyErr> = None;
+    let mut interrupted = false;
+    let result = py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                // Runs on the worker: attaches once per generation for the callback.
+                let mut err: Option<PyErr> = None;
+                let observer = |s: &GenerationStats| -> bool {
+                    if stop.load(Ordering::SeqCst) {
+                        return false;
+                    }
+                    let Some(cb) = &progress else {
+                        return true;
+                    };
+                    Python::attach(|py| {
+                        match progress_dict(py, s)
+                            .and_then(|d| cb.call1(py, (d,)))
+                            .and_then(|r| r.is_truthy(py))
+                        {
+                            Ok(stop_now) => !stop_now,
+                            Err(e) => {
+                                err = Some(e);
+                                false
+                            }
+                        }
+                    })
+                };
+                let out = run_ga(task, &setup, &opts, &stop, observer);
+                (out, err)
+            });
+            // Runs on the calling (main) thread: Ctrl-C is only seen here.
+            while !worker.is_finished() {
+                std::thread::sleep(SIGNAL_POLL);
+                let sig = Python::attach(|py| py.check_signals());
+                if let Err(e) = sig {
+                    stop.store(true, Ordering::SeqCst);
+                    Python::attach(|py| {
+                        if e.is_instance_of::<PyKeyboardInterrupt>(py) {
+                            interrupted = true;
+                        } else {
+                            raised = Some(e);
+                        }
+                    });
+                }
+            }
+            worker.join()
+        })
+    });
+    let (out, cb_err) = match result {
+        Ok(v) => v,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
+    if let Some(e) = cb_err {
+        if Python::attach(|py| e.is_instance_of::<PyKeyboardInterrupt>(py)) {
+            interrupted = true;
+        } else if raised.is_none() {
+            raised = Some(e);
+        }
+    }
+    if let Some(e) = raised {
+        return Err(Error::Python(e));
+    }
+    let out = out?;
+    let solutions = out
+        .solutions
+        .into_iter()
+        .map(|(d, found_at, hits)| Py::new(py, PyGaSolution { d, found_at, hits }))
+        .collect::<PyResult<Vec<_>>>()?;
+    let st = out.state;
+    Ok(PyGaResult {
+        best: out.best,
+        termination: out.termination,
+        interrupted,
+        generations: st.generation,
+        seconds: st.elapsed_secs,
+        distinct: st.archive.len(),
+        solutions,
+        history: st.history,
+        options: st.options,
+    })
+}
