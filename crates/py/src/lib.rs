@@ -4,8 +4,10 @@
 //! # Layout (maturin "mixed" project)
 //! * `src/` — this crate, a `cdylib` named `_native`, one file per wrapped part: `dq.rs`
 //!   (handsynth-dualquat), `kin.rs`, `task.rs`, `files.rs` (handsynth-kinematics), `synth.rs`
-//!   (handsynth-synth), `vision.rs` (handsynth-vision); plus `arrays.rs` (numpy conversions
-//!   with shape checks) and `error.rs` (the one error mapping).
+//!   (LM `solve` and `dims` of handsynth-synth), `ga.rs` (its hybrid GA, `solve_ga`),
+//!   `vision.rs` (handsynth-vision); plus `arrays.rs` (numpy conversions with shape checks),
+//!   `choice.rs` (string-valued options: one table per enum) and `error.rs` (the one error
+//!   mapping).
 //! * `python/handsynth/` — `__init__.py` (re-exports and typed wrappers of the module-level
 //!   functions), `_native.pyi` (type stubs) and `py.typed` (PEP 561 marker). The Python
 //!   source lives under `python/` so that running pytest from the repository root imports the
@@ -24,23 +26,39 @@
 //!   (`Python::detach`, pyo3's name since 0.26 for `allow_threads`). `solve` re-attaches once
 //!   per LM iteration to call the progress callback and `Python::check_signals`: a
 //!   KeyboardInterrupt stops the solver, which returns its best state (`interrupted = True`).
+//!   `solve_ga` runs the GA on a worker thread (inside a rayon pool of `threads`); the
+//!   worker attaches once per generation for the progress callback, and the calling thread,
+//!   detached, attaches every 20 ms for `Python::check_signals` (Python runs signal handlers
+//!   on the main thread only), so Ctrl-C stops the run at the end of the current generation
+//!   with the best so far. `tests/test_gil.py` checks the release: another Python thread
+//!   keeps running during `solve` and `solve_ga` (and, as a control, not during a C call
+//!   that holds the GIL).
 //!
 //! # Why things are hand-written
-//! * **The `.pyi` stubs** are maintained by hand, as the PyO3 guide ("Typing and IDE hints")
-//!   recommends: pyo3's `experimental-inspect` stub generation is "still in active
-//!   development" in 0.30, and pyo3-stub-gen would need a generator binary and attributes on
-//!   every item; by hand the stubs can say `NDArray[np.float64]` and `ArrayLike` exactly. The test suite checks that every public name of the
-//!   native module appears in the stub, so the two cannot drift apart silently.
+//! * **The `.pyi` stubs** of the classes are maintained by hand, as the PyO3 guide ("Typing
+//!   and IDE hints") recommends: pyo3's `experimental-inspect` stub generation is "still in
+//!   active development" in 0.30, and pyo3-stub-gen would need a generator binary and
+//!   attributes on every item; by hand the stubs can say `NDArray[np.float64]` and
+//!   `ArrayLike` exactly. The module-level functions are typed once, by their wrappers in
+//!   `__init__.py`, which `_native.pyi` re-exports. The test suite checks that every public
+//!   name of the native module appears in the stub, that each wrapper has its native
+//!   function's parameters (read from the `__text_signature__` pyo3 generates), and runs
+//!   `mypy --strict` on the package.
 //! * **The typed Python wrappers** of the module-level functions in `__init__.py` exist
 //!   because CPython's `inspect` refuses annotations in a builtin's `__text_signature__`
 //!   ("Annotations are not currently supported"), so `help()` on a native function can only
 //!   show untyped parameters. Each wrapper is one call into `_native` and takes its docstring
 //!   from the Rust `///` comment, so the documentation has one home. Where a wrapper shows a
-//!   library default (`solve`, `random_subject`), a test compares it with the Rust value
-//!   (`solve_defaults()`, `subject_defaults()`).
+//!   library default (`solve`, `solve_ga`, `random_subject`), a test compares it with the
+//!   Rust value (`solve_defaults()`, `solve_ga_defaults()`, `subject_defaults()`).
 //! * **Observations to task** in `vision.rs` repeats the few lines of `handsynth track`
 //!   (branch order, good observations only, frame selection): that code lives in the CLI
-//!   binary, and vision may not depend on kinematics, so there is no library to share.
+//!   binary, and vision may not depend on kinematics, so there is no library to share yet
+//!   (a vision function returning the branch-major poses would remove it).
+//! * **The GA set-up** in `ga.rs` (topology from the task's branches, design equations,
+//!   reference model, prior, seeded individuals, the hybrid defaults: population 20, 60 LM
+//!   iterations) repeats `handsynth solve -S ga`, for the same reason: it lives in the
+//!   binary, not in handsynth-synth.
 //! * **The error mapping** ([`error::Error`]) is a local enum because the orphan rule forbids
 //!   `From<handsynth_*::Error> for PyErr` outside pyo3.
 

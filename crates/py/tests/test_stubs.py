@@ -28,6 +28,9 @@ def stub_names():
             top.add(node.name)
         elif isinstance(node, ast.AnnAssign):
             top.add(node.target.id)
+        elif isinstance(node, ast.ImportFrom) and node.module == "handsynth":
+            # module-level functions typed by their wrappers in __init__.py
+            top.update(a.asname or a.name for a in node.names)
     return top, members
 
 
@@ -83,6 +86,35 @@ def test_module_functions_have_typed_signatures():
             assert obj.__doc__ == getattr(_native, name).__doc__
 
 
+def test_wrappers_have_the_native_parameters():
+    """The typed wrappers and the native functions cannot drift apart: same parameter names,
+    same kinds (positional, keyword-only), read from the native ``__text_signature__``."""
+    for name in hs.__all__:
+        obj = getattr(hs, name)
+        if not inspect.isfunction(obj):
+            continue
+        native = getattr(_native, name)
+        assert native.__text_signature__, name
+        want = [(p.name, p.kind) for p in inspect.signature(native).parameters.values()]
+        got = [(p.name, p.kind) for p in inspect.signature(obj).parameters.values()]
+        assert got == want, f"{name}: wrapper {got}, native {want}"
+
+
+def test_help_of_solve_ga_shows_types_and_docs():
+    out = subprocess.run(
+        [sys.executable, "-c", "import handsynth; help(handsynth.solve_ga)"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    assert "solve_ga(task: 'Task', *, init: 'Union[str, TreeModel]' = 'random', population: 'int' = 20" in out, out
+    assert "progress: 'Optional[GaProgressCallback]' = None) -> 'GaResult'" in out, out
+    for phrase in ("hybrid", "Parameters", "time_limit : float, optional", "KeyboardInterrupt", "Returns"):
+        assert phrase in out, phrase
+    doc = hs.solve_ga.__doc__
+    params = [p for p in inspect.signature(hs.solve_ga).parameters if p != "task"]
+    missing = [p for p in params if f"\n{p} : " not in doc]
+    assert not missing, f"undocumented parameters of solve_ga: {missing}"
+
+
 def test_help_shows_types_and_docs():
     out = subprocess.run(
         [sys.executable, "-c", "import handsynth; help(handsynth.fk_all)"],
@@ -90,6 +122,13 @@ def test_help_shows_types_and_docs():
     ).stdout
     assert "fk_all(model: 'TreeModel', q: 'ArrayLike') -> 'NDArray[np.float64]'" in out, out
     assert "Forward kinematics" in out, out
+
+
+def test_mypy_strict_on_the_package(tmp_path):
+    """The wrappers are consistent with the stubs of the native module they call."""
+    mypy = pytest.importorskip("mypy.api")
+    stdout, _, code = mypy.run(["-p", "handsynth", "--strict", "--no-incremental", "--cache-dir", str(tmp_path / "c")])
+    assert code == 0, stdout
 
 
 def test_mypy_accepts_the_stubs(tmp_path):
@@ -103,6 +142,10 @@ def test_mypy_accepts_the_stubs(tmp_path):
         q: hs.DualQuat = hs.DualQuat.from_matrix(poses[0]) * hs.DualQuat()
         angle, dist = hs.pose_distance(q, q)
         n: int = m.dof
+        t: hs.Task = hs.generate_task(m.select_branches(["index", "middle"]), poses=45)
+        r: hs.GaResult = hs.solve_ga(t, generations=1, init=m, progress=lambda d: d["generation"] > 3)
+        best: float = r.history["best_error"].min()
+        k: int = r.solutions[0].hits if r.solutions else 0
         bad: int = hs.nominal_hand()
     '''))
     stdout, _, code = mypy.run([str(src), "--no-incremental", "--cache-dir", str(tmp_path / "c")])

@@ -33,7 +33,8 @@ documentation.
 from __future__ import annotations
 
 import os
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, TypeVar, Union
+import types
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 from numpy.typing import ArrayLike, NDArray
 import numpy as np
@@ -94,50 +95,30 @@ __all__ = [
     "tree_dims",
 ]
 
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _doc_from(native: Any) -> Callable[[_F], _F]:
-    """Give the wrapper the native function's docstring (one home for the docs: Rust)."""
-
-    def deco(f: _F) -> _F:
-        f.__doc__ = native.__doc__
-        return f
-
-    return deco
-
-
-@_doc_from(_native.exp_revolute)
 def exp_revolute(axis: Line, angle: float) -> DualQuat:
     return _native.exp_revolute(axis, angle)
 
 
-@_doc_from(_native.sclerp)
 def sclerp(a: DualQuat, b: DualQuat, t: float) -> DualQuat:
     return _native.sclerp(a, b, t)
 
 
-@_doc_from(_native.pose_distance)
 def pose_distance(a: DualQuat, b: DualQuat) -> Tuple[float, float]:
     return _native.pose_distance(a, b)
 
 
-@_doc_from(_native.product_of_exponentials)
 def product_of_exponentials(axes: ArrayLike, angles: ArrayLike) -> DualQuat:
     return _native.product_of_exponentials(axes, angles)
 
 
-@_doc_from(_native.nominal_hand)
 def nominal_hand() -> TreeModel:
     return _native.nominal_hand()
 
 
-@_doc_from(_native.fk_all)
 def fk_all(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
     return _native.fk_all(model, q)
 
 
-@_doc_from(_native.axes_at)
 def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
     return _native.axes_at(model, q)
 
@@ -146,32 +127,26 @@ def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
 PathLike = Union[str, "os.PathLike[str]"]
 
 
-@_doc_from(_native.load_model)
 def load_model(path: PathLike) -> TreeModel:
     return _native.load_model(path)
 
 
-@_doc_from(_native.save_model)
 def save_model(model: TreeModel, path: PathLike) -> None:
     _native.save_model(model, path)
 
 
-@_doc_from(_native.load_task)
 def load_task(path: PathLike) -> Task:
     return _native.load_task(path)
 
 
-@_doc_from(_native.save_task)
 def save_task(task: Task, path: PathLike) -> None:
     _native.save_task(task, path)
 
 
-@_doc_from(_native.save_task_thesis)
 def save_task_thesis(task: Task, folder: PathLike) -> List[str]:
     return [os.fspath(p) for p in _native.save_task_thesis(task, folder)]
 
 
-@_doc_from(_native.generate_angles)
 def generate_angles(
     model: TreeModel,
     *,
@@ -186,7 +161,6 @@ def generate_angles(
     )
 
 
-@_doc_from(_native.generate_task)
 def generate_task(
     model: TreeModel,
     *,
@@ -201,7 +175,6 @@ def generate_task(
     )
 
 
-@_doc_from(_native.random_subject)
 def random_subject(
     nominal: TreeModel,
     *,
@@ -222,12 +195,10 @@ def random_subject(
     )
 
 
-@_doc_from(_native.subject_defaults)
 def subject_defaults() -> Tuple[float, float, float, float]:
     return _native.subject_defaults()
 
 
-@_doc_from(_native.track)
 def track(
     images: PathLike,
     camera: PathLike,
@@ -260,7 +231,6 @@ def track(
 ProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
 
 
-@_doc_from(_native.solve)
 def solve(
     task: Task,
     model: TreeModel,
@@ -304,7 +274,6 @@ def solve(
     )
 
 
-@_doc_from(_native.solve_defaults)
 def solve_defaults() -> Dict[str, Any]:
     return _native.solve_defaults()
 
@@ -314,7 +283,6 @@ def solve_defaults() -> Dict[str, Any]:
 GaProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
 
 
-@_doc_from(_native.solve_ga)
 def solve_ga(
     task: Task,
     *,
@@ -384,17 +352,14 @@ def solve_ga(
     )
 
 
-@_doc_from(_native.solve_ga_defaults)
 def solve_ga_defaults() -> Dict[str, Any]:
     return _native.solve_ga_defaults()
 
 
-@_doc_from(_native.dims)
 def dims(model: TreeModel, *, frames: Optional[int] = None, common_solved: bool = False) -> Dims:
     return _native.dims(model, frames=frames, common_solved=common_solved)
 
 
-@_doc_from(_native.tree_dims)
 def tree_dims(
     common: int,
     branch_joints: Sequence[int],
@@ -403,3 +368,14 @@ def tree_dims(
     common_solved: bool = False,
 ) -> Dims:
     return _native.tree_dims(common, list(branch_joints), frames=frames, common_solved=common_solved)
+
+
+def _docs_from_native() -> None:
+    """Gives each wrapper the native function's docstring (one home for the docs: Rust)."""
+    for name in __all__:
+        f = globals()[name]
+        if isinstance(f, types.FunctionType):
+            f.__doc__ = getattr(_native, name).__doc__
+
+
+_docs_from_native()

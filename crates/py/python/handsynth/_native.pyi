@@ -4,10 +4,39 @@
 
 import os
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+# The module-level functions' typed signatures have one home: the wrappers in
+# __init__.py, which call these with every argument spelled out (the native solve and
+# solve_ga also accept None for an option, meaning the library default).
+# save_task_thesis is declared here because its wrapper converts the result.
+from handsynth import (
+    axes_at as axes_at,
+    dims as dims,
+    exp_revolute as exp_revolute,
+    fk_all as fk_all,
+    generate_angles as generate_angles,
+    generate_task as generate_task,
+    load_model as load_model,
+    load_task as load_task,
+    nominal_hand as nominal_hand,
+    pose_distance as pose_distance,
+    product_of_exponentials as product_of_exponentials,
+    random_subject as random_subject,
+    save_model as save_model,
+    save_task as save_task,
+    sclerp as sclerp,
+    solve as solve,
+    solve_defaults as solve_defaults,
+    solve_ga as solve_ga,
+    solve_ga_defaults as solve_ga_defaults,
+    subject_defaults as subject_defaults,
+    track as track,
+    tree_dims as tree_dims,
+)
 
 __version__: str
 UNIT_TOLERANCE: float
@@ -109,10 +138,6 @@ class ScrewMotion:
     def exp(self) -> DualQuat: ...
     def scaled(self, t: float) -> ScrewMotion: ...
 
-def exp_revolute(axis: Line, angle: float) -> DualQuat: ...
-def sclerp(a: DualQuat, b: DualQuat, t: float) -> DualQuat: ...
-def pose_distance(a: DualQuat, b: DualQuat) -> Tuple[float, float]: ...
-def product_of_exponentials(axes: ArrayLike, angles: ArrayLike) -> DualQuat: ...
 
 class TreeModel:
     """A common chain of revolute joints followed by parallel branches ending in tools."""
@@ -189,45 +214,10 @@ class Task:
     def from_json(text: str) -> Task: ...
     def __eq__(self, other: object) -> bool: ...
 
-def nominal_hand() -> TreeModel: ...
-def fk_all(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]: ...
-def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]: ...
 
 _Path = Union[str, "os.PathLike[str]"]
 
-def load_model(path: _Path) -> TreeModel: ...
-def save_model(model: TreeModel, path: _Path) -> None: ...
-def load_task(path: _Path) -> Task: ...
-def save_task(task: Task, path: _Path) -> None: ...
 def save_task_thesis(task: Task, folder: _Path) -> List[Path]: ...
-def generate_angles(
-    model: TreeModel,
-    *,
-    poses: int = 501,
-    zero: bool = False,
-    nolimits: bool = False,
-    smooth: bool = False,
-    seed: int = 1,
-) -> NDArray[np.float64]: ...
-def generate_task(
-    model: TreeModel,
-    *,
-    poses: int = 501,
-    zero: bool = False,
-    nolimits: bool = False,
-    smooth: bool = False,
-    seed: int = 1,
-) -> Task: ...
-def random_subject(
-    nominal: TreeModel,
-    *,
-    scale_min: float = 0.85,
-    scale_max: float = 1.15,
-    tilt_deg: float = 5.0,
-    offset_mm: float = 2.0,
-    seed: int = 1,
-) -> TreeModel: ...
-def subject_defaults() -> Tuple[float, float, float, float]: ...
 
 class Tracking:
     """The result of track(): the task and every marker observation."""
@@ -241,19 +231,6 @@ class Tracking:
     @property
     def observations(self) -> List[Dict[str, Any]]: ...
 
-def track(
-    images: _Path,
-    camera: _Path,
-    *,
-    marker_size: float,
-    labels: Optional[_Path] = None,
-    mode: str = "contour",
-    method: str = "ippe",
-    max_reprojection: float = 1.0,
-    keep_flagged: bool = False,
-    select: Optional[int] = None,
-    progress: Optional[Callable[[int, int], Any]] = None,
-) -> Tracking: ...
 
 class Solution:
     """The fitted model, the angles of every frame, and how they were found."""
@@ -288,27 +265,6 @@ class Solution:
         self, truth_axes: ArrayLike
     ) -> Tuple[List[str], NDArray[np.float64], NDArray[np.float64]]: ...
 
-def solve(
-    task: Task,
-    model: TreeModel,
-    *,
-    tolerance: Optional[float] = None,
-    max_iterations: Optional[int] = None,
-    jacobian: Optional[str] = None,
-    linear: Optional[str] = None,
-    initial_lambda: Optional[float] = None,
-    cost_floor: Optional[float] = None,
-    rot_scale: Optional[float] = None,
-    prior_schedule: Optional[Sequence[float]] = None,
-    stages: Optional[Sequence[Sequence[str]]] = None,
-    restarts: Optional[int] = None,
-    restart_sigma: Optional[float] = None,
-    accept_rms: Optional[float] = None,
-    seed: Optional[int] = None,
-    rank_tolerance: Optional[float] = None,
-    progress: Optional[Callable[[Dict[str, Any]], Optional[bool]]] = None,
-) -> Solution: ...
-def solve_defaults() -> Dict[str, Any]: ...
 
 class GaSolution:
     """One distinct exact solution found by solve_ga()."""
@@ -356,40 +312,6 @@ class GaResult:
     @property
     def options(self) -> Dict[str, Any]: ...
 
-def solve_ga(
-    task: Task,
-    *,
-    init: Union[str, TreeModel, None] = None,
-    population: Optional[int] = None,
-    generations: Optional[int] = None,
-    time_limit: Optional[float] = None,
-    seed: Optional[int] = None,
-    threads: Optional[int] = None,
-    islands: Optional[int] = None,
-    migration_rate: Optional[float] = None,
-    variant: Optional[str] = None,
-    crossover_rate: Optional[float] = None,
-    mutation_rate: Optional[float] = None,
-    mutation_sigma: Optional[float] = None,
-    elite_fraction: Optional[float] = None,
-    fitness: Optional[str] = None,
-    target_fitness: Optional[float] = None,
-    stop_at_target: Optional[bool] = None,
-    local_search: Optional[bool] = None,
-    local_iterations: Optional[int] = None,
-    prior: Optional[float] = None,
-    seed_fraction: Optional[float] = None,
-    seed_sigma: Optional[float] = None,
-    rot_scale: Optional[float] = None,
-    distinct_tolerance: Optional[float] = None,
-    checkpoint: Optional[_Path] = None,
-    checkpoint_every: Optional[int] = None,
-    checkpoint_seconds: Optional[float] = ...,
-    resume: bool = False,
-    solutions: Optional[int] = None,
-    progress: Optional[Callable[[Dict[str, Any]], Optional[bool]]] = None,
-) -> GaResult: ...
-def solve_ga_defaults() -> Dict[str, Any]: ...
 
 class Dims:
     """System dimensions of the design equations (thesis Table 5.2)."""
@@ -413,11 +335,3 @@ class Dims:
     @property
     def log10_bezout(self) -> float: ...
 
-def dims(model: TreeModel, *, frames: Optional[int] = None, common_solved: bool = False) -> Dims: ...
-def tree_dims(
-    common: int,
-    branch_joints: Sequence[int],
-    *,
-    frames: Optional[int] = None,
-    common_solved: bool = False,
-) -> Dims: ...
