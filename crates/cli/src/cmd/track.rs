@@ -32,11 +32,14 @@ pub enum Format {
 the pose of every finger's nail in every frame as a task for `handsynth synth`.\n\n\
 IMAGES is a folder, a glob pattern (quote it) or one file; frames are read in natural order \
 (frame2 before frame10). The fingers are labelled in the first frame with five markers from the \
-hand's layout (the thumb is the marker off the row of the other four; the row runs from the \
-index, nearest the thumb, to the fourth finger), or from a labelling file given with --labels: \
-JSON `{\"thumb\": [u, v], \"index\": [u, v], ...}` with approximate pixel positions in that \
-frame. Identities are kept by motion prediction and nearest-neighbour matching with DAISY-style \
-corner descriptors; a marker lost for some frames is searched for in a growing window. When \
+hand's layout, at any rotation in the image (sorted by angle around their centroid the nails \
+run along an open arc; the thumb is the end of the arc farther from its neighbour), or, when \
+the layout is undecidable (the command then says so), from a labelling file given with \
+--labels: JSON `{\"thumb\": [u, v], \"index\": [u, v], ...}` with approximate pixel positions \
+in the first frame showing them, any subset of thumb, index, middle, third, fourth (only the \
+named fingers are tracked). Identities are kept by constant-velocity prediction of each corner \
+and a minimum-cost (Hungarian) assignment with DAISY-style corner descriptors; a marker lost \
+for some frames is searched for in a growing window. When \
 both planar pose minima fit the corners, the one nearer the previous frame's pose is kept.\n\n\
 Every observation gets a quality flag (good, ambiguous, high_error); only good ones become \
 poses in the task, the others are null (kept with --keep-flagged). --observations writes \
