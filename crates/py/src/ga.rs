@@ -84,17 +84,13 @@ const DEFAULT_SOLUTIONS: usize = 5;
 const DEFAULT_ROT_SCALE: f64 = 50.0;
 const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
 
-/// The defaults of :func:`solve_ga`'s keyword arguments as a dict.
-#[pyfunction]
-pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let o = hybrid_defaults();
+/// The engine options as the keyword arguments of :func:`solve_ga` name them.
+fn engine_options<'py>(py: Python<'py>, o: &GaOptions) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("init", "random")?;
     d.set_item("population", o.population)?;
     d.set_item("generations", o.generations)?;
     d.set_item("time_limit", o.time_limit.map(|t| t.as_secs_f64()))?;
     d.set_item("seed", o.seed)?;
-    d.set_item("threads", None::<usize>)?;
     d.set_item("islands", o.islands)?;
     d.set_item("migration_rate", o.migration_rate)?;
     d.set_item("variant", VARIANT.name(o.variant))?;
@@ -107,17 +103,26 @@ pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("stop_at_target", o.stop_at_target)?;
     d.set_item("local_search", o.local_search)?;
     d.set_item("local_iterations", o.local_iterations)?;
-    d.set_item("prior", DEFAULT_PRIOR)?;
-    d.set_item("seed_fraction", DEFAULT_SEED_FRACTION)?;
-    d.set_item("seed_sigma", DEFAULT_SEED_SIGMA)?;
-    d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
     d.set_item("distinct_tolerance", o.archive_tolerance)?;
-    d.set_item("checkpoint", None::<PathBuf>)?;
     d.set_item("checkpoint_every", o.checkpoint_every_generations)?;
     d.set_item(
         "checkpoint_seconds",
         o.checkpoint_every.map(|t| t.as_secs_f64()),
     )?;
+    Ok(d)
+}
+
+/// The defaults of :func:`solve_ga`'s keyword arguments as a dict.
+#[pyfunction]
+pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = engine_options(py, &hybrid_defaults())?;
+    d.set_item("init", "random")?;
+    d.set_item("threads", None::<usize>)?;
+    d.set_item("prior", DEFAULT_PRIOR)?;
+    d.set_item("seed_fraction", DEFAULT_SEED_FRACTION)?;
+    d.set_item("seed_sigma", DEFAULT_SEED_SIGMA)?;
+    d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
+    d.set_item("checkpoint", None::<PathBuf>)?;
     d.set_item("resume", false)?;
     d.set_item("solutions", DEFAULT_SOLUTIONS)?;
     Ok(d)
@@ -313,29 +318,10 @@ impl PyGaResult {
     }
 
     /// The engine options the run used (a resumed run's come from its checkpoint, except the
-    /// limits), as a dict.
+    /// limits and the checkpoint cadence), as a dict with the keyword arguments' names.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let o = &self.options;
-        let d = PyDict::new(py);
-        d.set_item("population", o.population)?;
-        d.set_item("generations", o.generations)?;
-        d.set_item("time_limit", o.time_limit.map(|t| t.as_secs_f64()))?;
-        d.set_item("seed", o.seed)?;
-        d.set_item("islands", o.islands)?;
-        d.set_item("migration_rate", o.migration_rate)?;
-        d.set_item("variant", VARIANT.name(o.variant))?;
-        d.set_item("crossover_rate", o.crossover_rate)?;
-        d.set_item("mutation_rate", o.mutation_rate)?;
-        d.set_item("mutation_sigma", o.mutation_sigma)?;
-        d.set_item("elite_fraction", o.elite_fraction)?;
-        d.set_item("fitness", FITNESS.name(o.fitness))?;
-        d.set_item("target_fitness", o.target_fitness)?;
-        d.set_item("stop_at_target", o.stop_at_target)?;
-        d.set_item("local_search", o.local_search)?;
-        d.set_item("local_iterations", o.local_iterations)?;
-        d.set_item("distinct_tolerance", o.archive_tolerance)?;
-        Ok(d)
+        engine_options(py, &self.options)
     }
 
     fn __repr__(&self) -> String {
@@ -527,7 +513,8 @@ fn run_ga(
 /// ----------
 /// task : Task
 ///     The measured poses; frame 1 (index 0) is the reference and must observe every branch.
-///     Its branches are the ones solved (e.g. a task of index and middle only).
+///     Its branches are the ones solved: for a sub-problem, e.g.
+///     ``Task(["index", "middle"], task.poses[:, :2])``.
 /// init : {"random", "nominal"} or TreeModel
 ///     ``"random"``: no anatomical knowledge, individuals drawn in a box around the data (the
 ///     exact solutions found need not look like a hand, thesis Fig. 5.2). ``"nominal"`` or a

@@ -66,6 +66,7 @@ def test_finds_an_exact_solution_from_a_random_start(index_middle):
     assert [p["generation"] for p in seen] == list(range(1, n))
     assert seen[-1]["best_fitness"] == h["best_fitness"][-1]
     assert res.options["population"] == 20 and res.options["local_search"] is True
+    assert set(res.options) < set(hs.solve_ga_defaults())
     assert "termination=target_reached" in repr(res)
 
 
@@ -179,6 +180,14 @@ def test_options_are_checked(index_middle):
     short = hs.Task(index_middle.branches, index_middle.poses[:20])
     with pytest.raises(hs.HandsynthError, match="need at least 45 frames"):
         hs.solve_ga(short)
+
+
+def test_a_sub_problem_of_a_whole_hand_task():
+    """The docstring's recipe: the index and middle columns of a five-finger task."""
+    full = hs.generate_task(hs.random_subject(hs.nominal_hand(), seed=6), poses=45, seed=6)
+    sub = hs.Task(FINGERS, full.poses[:, :2])
+    res = hs.solve_ga(sub, seed=1, generations=1, **SHORT)
+    assert res.model.branches == FINGERS and res.angles.shape == (45, 11)
 
 
 def test_other_variants_run(index_middle):

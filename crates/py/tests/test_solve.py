@@ -14,6 +14,7 @@ import handsynth as hs
 def test_python_defaults_are_the_library_defaults():
     sig = inspect.signature(hs.solve)
     lib = hs.solve_defaults()
+    assert set(lib) == set(sig.parameters) - {"task", "model", "progress"}
     for name, want in lib.items():
         got = sig.parameters[name].default
         if isinstance(want, list):

@@ -226,6 +226,11 @@ def track(
     )
 
 
+# The defaults of solve() and solve_ga() have one home, the Rust library: the wrappers'
+# signatures read them (help() shows the values).
+_LM: Dict[str, Any] = _native.solve_defaults()
+_GA: Dict[str, Any] = _native.solve_ga_defaults()
+
 #: A progress callback of :func:`solve`: receives one dict per LM iteration, returns True
 #: to stop.
 ProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
@@ -235,24 +240,22 @@ def solve(
     task: Task,
     model: TreeModel,
     *,
-    tolerance: float = 1e-10,
-    max_iterations: int = 200,
-    jacobian: str = "analytic",
-    linear: str = "schur",
-    initial_lambda: float = 1e-3,
-    cost_floor: float = 1e-24,
-    rot_scale: float = 50.0,
-    prior_schedule: Sequence[float] = (1.0, 1e-2, 0.0),
+    tolerance: float = _LM["tolerance"],
+    max_iterations: int = _LM["max_iterations"],
+    jacobian: str = _LM["jacobian"],
+    linear: str = _LM["linear"],
+    initial_lambda: float = _LM["initial_lambda"],
+    cost_floor: float = _LM["cost_floor"],
+    rot_scale: float = _LM["rot_scale"],
+    prior_schedule: Sequence[float] = tuple(_LM["prior_schedule"]),
     stages: Optional[Sequence[Sequence[str]]] = None,
-    restarts: int = 3,
-    restart_sigma: float = 0.05,
-    accept_rms: float = 1e-6,
-    seed: int = 1,
-    rank_tolerance: float = 1e-10,
+    restarts: int = _LM["restarts"],
+    restart_sigma: float = _LM["restart_sigma"],
+    accept_rms: float = _LM["accept_rms"],
+    seed: int = _LM["seed"],
+    rank_tolerance: float = _LM["rank_tolerance"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
-    # The defaults above are the Rust library's (tests/test_solve.py checks them against
-    # solve_defaults()).
     return _native.solve(
         task,
         model,
@@ -286,38 +289,36 @@ GaProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
 def solve_ga(
     task: Task,
     *,
-    init: Union[str, TreeModel] = "random",
-    population: int = 20,
-    generations: int = 1000,
-    time_limit: Optional[float] = None,
-    seed: int = 0,
-    threads: Optional[int] = None,
-    islands: int = 1,
-    migration_rate: float = 0.01,
-    variant: str = "ga",
-    crossover_rate: float = 0.1,
-    mutation_rate: float = 0.5,
-    mutation_sigma: float = 0.1,
-    elite_fraction: float = 0.05,
-    fitness: str = "inverse",
-    target_fitness: float = 1e12,
-    stop_at_target: bool = True,
-    local_search: bool = True,
-    local_iterations: int = 60,
-    prior: float = 1.0,
-    seed_fraction: float = 0.5,
-    seed_sigma: float = 0.02,
-    rot_scale: float = 50.0,
-    distinct_tolerance: float = 1e-3,
-    checkpoint: Optional[PathLike] = None,
-    checkpoint_every: int = 5,
-    checkpoint_seconds: Optional[float] = 60.0,
-    resume: bool = False,
-    solutions: int = 5,
+    init: Union[str, TreeModel] = _GA["init"],
+    population: int = _GA["population"],
+    generations: int = _GA["generations"],
+    time_limit: Optional[float] = _GA["time_limit"],
+    seed: int = _GA["seed"],
+    threads: Optional[int] = _GA["threads"],
+    islands: int = _GA["islands"],
+    migration_rate: float = _GA["migration_rate"],
+    variant: str = _GA["variant"],
+    crossover_rate: float = _GA["crossover_rate"],
+    mutation_rate: float = _GA["mutation_rate"],
+    mutation_sigma: float = _GA["mutation_sigma"],
+    elite_fraction: float = _GA["elite_fraction"],
+    fitness: str = _GA["fitness"],
+    target_fitness: float = _GA["target_fitness"],
+    stop_at_target: bool = _GA["stop_at_target"],
+    local_search: bool = _GA["local_search"],
+    local_iterations: int = _GA["local_iterations"],
+    prior: float = _GA["prior"],
+    seed_fraction: float = _GA["seed_fraction"],
+    seed_sigma: float = _GA["seed_sigma"],
+    rot_scale: float = _GA["rot_scale"],
+    distinct_tolerance: float = _GA["distinct_tolerance"],
+    checkpoint: Optional[PathLike] = _GA["checkpoint"],
+    checkpoint_every: int = _GA["checkpoint_every"],
+    checkpoint_seconds: Optional[float] = _GA["checkpoint_seconds"],
+    resume: bool = _GA["resume"],
+    solutions: int = _GA["solutions"],
     progress: Optional[GaProgressCallback] = None,
 ) -> GaResult:
-    # The defaults above are the library's (tests/test_ga.py checks them against
-    # solve_ga_defaults()).
     return _native.solve_ga(
         task,
         init=init,
