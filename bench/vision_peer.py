@@ -114,12 +114,14 @@ def timing_comparison(d: Path):
                     return True
         return False
 
-    times, found, extra = [], 0, 0
+    times, cpu, found, extra = [], [], 0, 0
     for rep in range(5):
         for i, g in enumerate(imgs):
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             q = opencv_detect(g, half)
             times.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
             if rep == 0:
                 ts = truth.get(i, [])
                 found += sum(1 for t in ts if any(hit(t, qq) for qq in q))
@@ -132,7 +134,12 @@ def timing_comparison(d: Path):
     print(f"| handsynth contour (detect + sub-pixel + IPPE pose) | {rust['contour_ms_per_frame']:.2f} | {rust['contour_found']}/{rust['markers']} | {rust['contour_extra']} |")
     print(f"| handsynth thesis Alg. 1 (Harris + heuristic + pose) | {rust['thesis_ms_per_frame']:.2f} | {rust['thesis_found']}/{rust['markers']} | {rust['thesis_extra']} |")
     print(f"| OpenCV adaptiveThreshold+findContours+approxPolyDP+cornerSubPix (no pose) | {cv_ms:.2f} | {found}/{rust['markers']} | {extra} |")
-    print(f"\nratio handsynth contour / OpenCV: {rust['contour_ms_per_frame'] / cv_ms:.2f}")
+    print(f"\nratio handsynth contour / OpenCV: {rust['contour_ms_per_frame'] / cv_ms:.2f} (wall)")
+    if "contour_cpu_ms_per_frame" in rust:
+        cv_cpu = statistics.median(cpu)
+        print("\nThread CPU time per frame (median; not inflated by waiting for a core):")
+        print(f"handsynth contour {rust['contour_cpu_ms_per_frame']:.2f} ms, thesis {rust['thesis_cpu_ms_per_frame']:.2f} ms, OpenCV {cv_cpu:.2f} ms")
+        print(f"ratio handsynth contour / OpenCV: {rust['contour_cpu_ms_per_frame'] / cv_cpu:.2f} (CPU)")
 
 
 def main():

@@ -3,7 +3,9 @@
 //!   bench), and `DIR/frames/truth.csv` with their true corners;
 //! * `DIR/trials.csv`: the §3.6.1 simulation's noisy corners and this crate's errors;
 //! * `DIR/rust_timing.json`: median ms per frame of detection + pose (contour and thesis
-//!   modes), one thread.
+//!   modes), one thread: wall time, and the thread's CPU time (from
+//!   `/proc/thread-self/schedstat`, ns; absent off Linux), which waiting for a core on a
+//!   loaded machine does not inflate.
 //!
 //! `cargo run --release -p handsynth-vision --example export_vision_data -- DIR`
 
@@ -16,6 +18,16 @@ use handsynth_vision::pnp::PoseMethod;
 use handsynth_vision::render::{render, RenderOptions};
 use handsynth_vision::simulate::{simulate, SimOptions};
 use handsynth_vision::testing::{flea2_camera, hand_scene, SCENE_MARKER_MM};
+
+/// This thread's CPU time so far, ns (Linux `schedstat`); `None` where unavailable.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(
@@ -72,12 +84,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..DetectorOptions::default()
         };
         let mut times = Vec::new();
+        let mut cpu = Vec::new();
         let (mut found, mut extra) = (0usize, 0usize);
         for rep in 0..5 {
             for (img, truth) in imgs.iter().zip(&truths) {
+                let c0 = thread_cpu_ns();
                 let t0 = Instant::now();
                 let d = detect_markers(img, &cam, SCENE_MARKER_MM, &opts, PoseMethod::Ippe)?;
                 times.push(t0.elapsed().as_secs_f64() * 1e3);
+                if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+                    cpu.push(b.saturating_sub(a) as f64 * 1e-6);
+                }
                 if rep == 0 {
                     // A true marker is found when some detection has every corner within 1.5 px.
                     let hit = |t: &[nalgebra::Point2<f64>; 4], q: &[nalgebra::Point2<f64>; 4]| {
@@ -101,6 +118,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             timing,
             "\"{name}_ms_per_frame\": {med:.4}, \"{name}_found\": {found}, \"{name}_extra\": {extra}, "
         );
+        if !cpu.is_empty() {
+            cpu.sort_by(f64::total_cmp);
+            let _ = write!(
+                timing,
+                "\"{name}_cpu_ms_per_frame\": {:.4}, ",
+                cpu[cpu.len() / 2]
+            );
+        }
     }
     let _ = write!(timing, "\"frames\": {n}, \"markers\": {}}}", n * 5);
     std::fs::write(dir.join("rust_timing.json"), &timing)?;
