@@ -20,6 +20,7 @@ use handsynth_kinematics::{
     axes_at, fk_all, generate_angles, nominal_hand, random_subject, rng_for, GenOptions, PoseFrame,
     SubjectOptions, Task, TreeModel, Truth, TASK_SCHEMA,
 };
+use handsynth_synth::init::anchors;
 use handsynth_synth::quality::axis_errors;
 use handsynth_synth::{solve, Control, SolveOptions};
 use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
@@ -44,12 +45,19 @@ position error (measured at the fitted anchor point near the joint) next to the 
 predicted standard deviation.\n\n\
 DIR receives model.json, model.urdf, axes.txt and anglesTest.txt (thesis format), truth.json, \
 tracked.json, camera.yml, errors.csv, convergence.png, axis_errors.png, pose_errors.png and \
-report.html (one page embedding the plots), plus frames/ with the rendered images when \
---keep-frames is given.",
+report.html (one page embedding the plots), axes.json (fitted and true axes in the camera \
+frame with their anchor points) and summary.json (the numbers of the summary), plus frames/ \
+with the rendered images, their truth.json (every frame's true nail poses in the camera frame) \
+and camera.yml when --keep-frames is given.\n\n\
+With --ga, the hybrid GA search (`handsynth solve -S ga --init nominal`) runs on the tracked \
+poses after LM; its files go to DIR/ga and the report shows its fitness curve and its axis \
+errors next to LM's.",
     after_help = "EXAMPLES:\n    \
 handsynth demo\n    \
 handsynth demo --seed 3 --frames 200 -o demo3\n    \
-handsynth demo --width 640 --height 480 --frames 80 --select 30"
+handsynth demo --width 640 --height 480 --frames 80 --select 30\n    \
+handsynth demo --ga --ga-time 5m -o demo_ga\n    \
+handsynth demo --assumed-focal 1120 -o miscalibrated"
 )]
 pub struct Args {
     /// Output folder.
@@ -90,6 +98,26 @@ pub struct Args {
     /// Keep the rendered frames in DIR/frames.
     #[arg(long)]
     pub keep_frames: bool,
+    /// LM restarts from perturbed angles when the fit is not exact (as `solve --restarts`; default:
+    /// the solver's).
+    #[arg(long, value_name = "N")]
+    pub restarts: Option<usize>,
+    /// After LM, also run the hybrid GA search (`handsynth solve -S ga --init nominal`) on the
+    /// tracked poses; its outputs go to DIR/ga.
+    #[arg(long)]
+    pub ga: bool,
+    /// GA time limit, as `solve -S ga -T`: `90s`, `10m`, `2h`, or hours.
+    #[arg(long, value_name = "T", default_value = "60s", requires = "ga")]
+    pub ga_time: String,
+    /// GA generation limit (default: that of `solve -S ga`).
+    #[arg(long, value_name = "N", requires = "ga")]
+    pub ga_generations: Option<u64>,
+    /// GA population per island (default: that of `solve -S ga`).
+    #[arg(long, value_name = "N", requires = "ga")]
+    pub ga_population: Option<usize>,
+    /// GA islands (default: that of `solve -S ga`).
+    #[arg(long, value_name = "N", requires = "ga")]
+    pub ga_islands: Option<usize>,
 }
 
 /// Joint order of the task's branches = the model's branch order.
@@ -113,6 +141,8 @@ pub struct Outcome {
     pub rms: (f64, f64),
     /// Median tracked pose error against the truth (deg, mm).
     pub median_pose_error: (f64, f64),
+    /// The GA's result (with --ga): its per-axis errors (no predicted std devs) and summary.
+    pub ga: Option<(Vec<AxisRow>, super::solve_ga::GaResult)>,
 }
 
 /// One axis's error and predicted standard deviation.
@@ -144,6 +174,19 @@ impl Outcome {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let out = run_pipeline(&a, true)?;
     let dir = &a.output;
+    if let Some((rows, g)) = &out.ga {
+        let md = rows.iter().map(|r| r.direction).fold(0.0, f64::max);
+        let mp = rows.iter().map(|r| r.position).fold(0.0, f64::max);
+        println!(
+            "GA: {} generations in {:.1} s ({:?}), best error {:.3e}; max direction error {:.3} deg, max position error {:.3} mm",
+            g.generations,
+            g.seconds,
+            g.termination,
+            g.best_error,
+            md.to_degrees(),
+            mp
+        );
+    }
     println!(
         "demo: {} frames rendered, {} tracked with all five nails, {} used; {:.1} s",
         out.frames.0, out.frames.1, out.frames.2, out.seconds
@@ -256,6 +299,11 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     if !(a.range > 0.0 && a.range <= 1.0) {
         bail!("--range {} must be in (0, 1]", a.range);
     }
+    if let Some(f) = a.assumed_focal {
+        if !(f > 0.0 && f.is_finite()) {
+            bail!("--assumed-focal {f} must be positive");
+        }
+    }
     let start = Instant::now();
     let nominal = nominal_hand();
     let mut subject = random_subject(
@@ -341,14 +389,32 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
                     .save(&p)
                     .with_context(|| format!("cannot write {}", p.display()))?;
             }
+            // The ground truth of every rendered frame, in the camera frame: null where the
+            // nail was not drawn (turned away from the camera).
+            let all = Task {
+                schema: TASK_SCHEMA.to_string(),
+                branches: subject.branches.iter().map(|b| b.name.clone()).collect(),
+                pose_frame: PoseFrame::Camera,
+                frame_names: (0..images.len())
+                    .map(|f| format!("frame_{f:04}.png"))
+                    .collect(),
+                poses: (0..subject.branches.len())
+                    .map(|k| {
+                        truth_poses
+                            .iter()
+                            .map(|ps| Some(ps[k]).filter(|p| visible(p)))
+                            .collect()
+                    })
+                    .collect(),
+                truth: None,
+            };
+            io::write_task_json(&fd.join("truth.json"), &all)?;
+            super::write_output(Some(&fd.join("camera.yml")), &camera.to_opencv_yaml())?;
         }
     }
     // Track with the camera the user believes in.
     let mut told = camera;
     if let Some(f) = a.assumed_focal {
-        if !(f > 0.0 && f.is_finite()) {
-            bail!("--assumed-focal {f} must be positive");
-        }
         told.fx = f;
         told.fy = f;
     }
@@ -377,6 +443,11 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         }
         labels
     };
+    if write && a.keep_frames {
+        // The first frame's labels, for `handsynth track --labels` on the kept frames.
+        let text = serde_json::to_string_pretty(&labels_at(0))? + "\n";
+        super::write_output(Some(&a.output.join("frames").join("labels.json")), &text)?;
+    }
     let mut tracker = Tracker::new(told, a.marker_mm, TrackOptions::default())?;
     let mut obs: Vec<FrameObservation> = Vec::with_capacity(images.len());
     for (f, img) in images.iter().enumerate() {
@@ -428,10 +499,18 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         max_frames: a.select,
         // Keep up to --select frames: the diversity order still decides which.
         min_distance: 0.0,
+        // The tracker has already resolved each marker's two planar pose minima with the
+        // previous frame's pose (an unresolved one is flagged, not Good); the ratio of the two
+        // minima's errors is near 1 on most frames of small markers, so filtering on it
+        // would discard nearly every frame.
+        max_ambiguity: 1.0,
         ..SelectOptions::default()
     };
     let mut keep = select_frames(&obs, &so);
     keep.sort_unstable();
+    // With min_distance 0, select_frames can return a frame twice once every usable frame is
+    // kept; a frame is one measurement.
+    keep.dedup();
     if keep.len() < 5 {
         bail!(
             "frame selection kept {} frames (of {} rendered, {} with all five nails tracked): too few to solve",
@@ -517,7 +596,11 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     // Solve from the nominal hand.
     let solve_start = Instant::now();
     let mut curve: Vec<(f64, f64)> = Vec::new();
-    let sol = solve(&task, &nominal, &SolveOptions::default(), &mut |p| {
+    let mut solve_opts = SolveOptions::default();
+    if let Some(r) = a.restarts {
+        solve_opts.restarts = r;
+    }
+    let sol = solve(&task, &nominal, &solve_opts, &mut |p| {
         curve.push((
             solve_start.elapsed().as_secs_f64(),
             p.iteration.cost.max(1e-300),
@@ -549,12 +632,13 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
             position_std: id.std_devs.get(i).and_then(|s| s.position),
         })
         .collect();
-    let outcome = Outcome {
+    let mut outcome = Outcome {
         axes,
         frames: (obs.len(), complete, keep.len()),
         seconds: start.elapsed().as_secs_f64(),
         rms: sol.rms,
         median_pose_error,
+        ga: None,
     };
     if write {
         let d = &a.output;
@@ -574,6 +658,27 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         thesis::write_thesis_dir(d, &fitted)
             .with_context(|| format!("cannot write the thesis files in {}", d.display()))?;
         io::write_task_json(&d.join("tracked.json"), &task)?;
+        // Where each true axis passes the hand: the anchors of the true model (the foot of
+        // the common normal with the next axis of its chain), in the camera frame.
+        let truth_anchors: Vec<Vector3<f64>> = anchors(&subject, &angles[keep[0]])
+            .iter()
+            .map(|p| cam_from_model.transform_point(p))
+            .collect();
+        let axes_json: Vec<serde_json::Value> = (0..names.len())
+            .map(|i| {
+                serde_json::json!({
+                    "joint": names[i],
+                    "truth": truth_axes[i],
+                    "truth_anchor": [truth_anchors[i].x, truth_anchors[i].y, truth_anchors[i].z],
+                    "fitted": lines[i],
+                    "fitted_anchor": [points[i].x, points[i].y, points[i].z],
+                })
+            })
+            .collect();
+        w(
+            "axes.json",
+            &(serde_json::to_string_pretty(&axes_json)? + "\n"),
+        )?;
         let truth_task = Task {
             frame_names: names_frames,
             poses: (0..branch_names.len())
@@ -611,16 +716,120 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         if let Err(e) = plot_pose_errors(&d.join("pose_errors.png"), &keep, &pose_err) {
             warn.push(format!("pose_errors.png: {e}"));
         }
+        if a.ga {
+            outcome.ga = Some(run_ga(
+                a,
+                &d.join("tracked.json"),
+                &d.join("ga"),
+                &truth_axes,
+            )?);
+        }
+        outcome.seconds = start.elapsed().as_secs_f64();
+        let summary = serde_json::json!({
+            "seed": a.seed,
+            "frames_rendered": outcome.frames.0,
+            "frames_tracked_all_five": outcome.frames.1,
+            "frames_used": outcome.frames.2,
+            "median_pose_error_deg": outcome.median_pose_error.0,
+            "median_pose_error_mm": outcome.median_pose_error.1,
+            "rms_residual_mm": outcome.rms.0,
+            "rms_residual_rad": outcome.rms.1,
+            "max_direction_error_deg": outcome.max_direction().to_degrees(),
+            "max_position_error_mm": outcome.max_position(),
+            "seconds": outcome.seconds,
+            "ga": outcome.ga.as_ref().map(|(rows, g)| serde_json::json!({
+                "generations": g.generations,
+                "seconds": g.seconds,
+                "termination": g.termination,
+                "best_error": g.best_error,
+                "best_fitness": g.best_fitness,
+                "distinct_solutions": g.distinct_solutions,
+                "max_direction_error_deg":
+                    rows.iter().map(|r| r.direction).fold(0.0, f64::max).to_degrees(),
+                "max_position_error_mm": rows.iter().map(|r| r.position).fold(0.0, f64::max),
+            })),
+        });
+        w(
+            "summary.json",
+            &(serde_json::to_string_pretty(&summary)? + "\n"),
+        )?;
+        if let Some((rows, _)) = &outcome.ga {
+            if let Err(e) = plot_axes(&d.join("ga_axis_errors.png"), rows) {
+                warn.push(format!("ga_axis_errors.png: {e}"));
+            }
+        }
         for x in &warn {
             eprintln!("warning: no {x}");
         }
         let times = (t_render, t_track - t_render, sol.seconds);
         w(
             "report.html",
-            &report_html(a, &outcome, times, id.condition),
+            &report_html(a, d, &outcome, times, id.condition),
         )?;
     }
     Ok(outcome)
+}
+
+/// The GA search of `handsynth solve -S ga` on the tracked poses (its own defaults, except
+/// the demo's seed, time limit and the nominal start), with its axes compared to the truth.
+fn run_ga(
+    a: &Args,
+    data: &Path,
+    out: &Path,
+    truth_axes: &[Line],
+) -> anyhow::Result<(Vec<AxisRow>, super::solve_ga::GaResult)> {
+    use clap::Parser as _;
+    let path = |p: &Path| p.to_string_lossy().into_owned();
+    let mut argv: Vec<String> = [
+        "solve",
+        "-S",
+        "ga",
+        &path(data),
+        "-o",
+        &path(out),
+        "--init",
+        "nominal",
+        "--solutions",
+        "1",
+        "--seed",
+        &a.seed.to_string(),
+        "-T",
+        &a.ga_time,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for (flag, v) in [
+        ("-g", a.ga_generations.map(|v| v.to_string())),
+        ("-p", a.ga_population.map(|v| v.to_string())),
+        ("-A", a.ga_islands.map(|v| v.to_string())),
+    ] {
+        if let Some(v) = v {
+            argv.push(flag.to_string());
+            argv.push(v);
+        }
+    }
+    let ga_args = super::solve_ga::Args::try_parse_from(&argv)
+        .map_err(|e| anyhow::anyhow!("invalid GA options (--ga-*): {e}"))?;
+    let g = super::solve_ga::execute(&ga_args).context("the GA search failed")?;
+    if g.names.len() != truth_axes.len() {
+        bail!(
+            "the GA's model has {} joints, the subject {}",
+            g.names.len(),
+            truth_axes.len()
+        );
+    }
+    let rows = axis_errors(&g.names, &g.lines, &g.points, truth_axes)
+        .into_iter()
+        .map(|e| AxisRow {
+            joint: e.joint,
+            direction: e.direction,
+            position: e.position,
+            direction_std: None,
+            position_std: None,
+        })
+        .collect();
+    Ok((rows, g))
 }
 
 fn plot_convergence(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
@@ -749,7 +958,28 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
-fn report_html(a: &Args, o: &Outcome, times: (f64, f64, f64), condition: f64) -> String {
+/// An `<img>` with the PNG inlined as a data URI, so that report.html opens on its own (copied
+/// elsewhere, mailed); a plot that could not be drawn is named instead.
+fn img(dir: &Path, file: &str, alt: &str) -> String {
+    use base64::Engine as _;
+    match std::fs::read(dir.join(file)) {
+        Ok(bytes) if bytes.starts_with(b"\x89PNG") => format!(
+            "<img src=\"data:image/png;base64,{}\" alt=\"{}\" title=\"{}\">",
+            base64::engine::general_purpose::STANDARD.encode(bytes),
+            esc(alt),
+            esc(file)
+        ),
+        _ => format!("<p><i>({} could not be drawn)</i></p>", esc(file)),
+    }
+}
+
+fn report_html(
+    a: &Args,
+    dir: &Path,
+    o: &Outcome,
+    times: (f64, f64, f64),
+    condition: f64,
+) -> String {
     let mut h = String::new();
     let md = o.max_direction().to_degrees();
     let mp = o.max_position();
@@ -790,11 +1020,14 @@ near the joint, against the true axis in the camera frame at the task's first fr
     );
     let _ = write!(
         h,
-        "<h2>Per-axis error and predicted standard deviation</h2>\n<img src=\"axis_errors.png\" alt=\"axis errors\">\n\
-<h2>Convergence</h2>\n<img src=\"convergence.png\" alt=\"convergence\">\n\
-<h2>Per-frame pose error of the tracker</h2>\n<img src=\"pose_errors.png\" alt=\"pose errors\">\n\
+        "<h2>Per-axis error and predicted standard deviation</h2>\n{}\n\
+<h2>Convergence</h2>\n{}\n\
+<h2>Per-frame pose error of the tracker</h2>\n{}\n\
 <h2>Table</h2>\n<table><tr><th>joint</th><th>direction error, deg</th><th>predicted std, deg</th>\
-<th>ratio</th><th>position error, mm</th><th>predicted std, mm</th><th>ratio</th></tr>\n"
+<th>ratio</th><th>position error, mm</th><th>predicted std, mm</th><th>ratio</th></tr>\n",
+        img(dir, "axis_errors.png", "axis errors"),
+        img(dir, "convergence.png", "convergence"),
+        img(dir, "pose_errors.png", "pose errors"),
     );
     let f = |x: Option<f64>| x.map_or("undetermined".to_string(), |v| format!("{v:.3}"));
     for r in &o.axes {
@@ -818,7 +1051,32 @@ near the joint, against the true axis in the camera frame at the task's first fr
     }
     h.push_str(
         "</table>\n<p>ratio = error / predicted std dev: for an unbiased fit it is of order 1 \
-(a 2-D error with the std dev as root sum of two variances: mostly below 2).</p>\n</body></html>\n",
+(a 2-D error with the std dev as root sum of two variances: mostly below 2).</p>\n",
     );
+    if let Some((rows, g)) = &o.ga {
+        let gd = rows
+            .iter()
+            .map(|r| r.direction)
+            .fold(0.0, f64::max)
+            .to_degrees();
+        let gp = rows.iter().map(|r| r.position).fold(0.0, f64::max);
+        let _ = write!(
+            h,
+            "<h2>GA search (<code>handsynth solve -S ga --init nominal</code>, files in ga/)</h2>\n\
+<p>{gen} generations in {secs:.1} s ({term:?}); best design-equation error {err:.3e} (fitness {fit:.3e}), \
+{nd} distinct exact solution(s). <b>Max direction error {gd:.3} deg, max position error {gp:.3} mm</b> \
+(LM: {md:.3} deg, {mp:.3} mm).</p>\n\
+{}\n{}\n",
+            img(dir, "ga/fitness.png", "GA fitness"),
+            img(dir, "ga_axis_errors.png", "GA axis errors"),
+            gen = g.generations,
+            secs = g.seconds,
+            term = g.termination,
+            err = g.best_error,
+            fit = g.best_fitness,
+            nd = g.distinct_solutions,
+        );
+    }
+    h.push_str("</body></html>\n");
     h
 }

@@ -262,6 +262,34 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
         Ok(a) => a,
         Err(e) => e.exit(),
     };
+    execute(&a).map(|_| ())
+}
+
+/// The best solution of a GA run, in the data's frame at its first frame's configuration.
+pub struct GaResult {
+    /// Qualified joint names.
+    pub names: Vec<String>,
+    /// Fitted axes.
+    pub lines: Vec<handsynth_dualquat::Line>,
+    /// The fitted axes' anchor points (near the joints), mm.
+    pub points: Vec<nalgebra::Vector3<f64>>,
+    /// Design-equation error of the best individual.
+    pub best_error: f64,
+    /// Its inverse fitness.
+    pub best_fitness: f64,
+    /// Generations run.
+    pub generations: u64,
+    /// Search time, s.
+    pub seconds: f64,
+    /// Why it stopped.
+    pub termination: handsynth_synth::ga::GaTermination,
+    /// Distinct exact solutions found.
+    pub distinct_solutions: usize,
+}
+
+/// `handsynth solve -S ga` with parsed arguments: searches, writes every output into
+/// `a.out` and prints the summary. `handsynth demo --ga` calls it too.
+pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     if a.solver != "ga" {
         bail!("-S {}: expected ga", a.solver);
     }
@@ -386,7 +414,7 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
         .with_context(|| format!("the GA failed on {}", a.data.display()))?;
     bar.finish_and_clear();
     write_outputs(
-        &a, &task, &original, &problem, &ga, &reference, &outcome, start,
+        a, &task, &original, &problem, &ga, &reference, &outcome, start,
     )
 }
 
@@ -400,7 +428,7 @@ fn write_outputs(
     reference: &handsynth_synth::Initial,
     outcome: &GaOutcome,
     start: Instant,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<GaResult> {
     let st = &outcome.state;
     let best = ga.decode(&st.best.x);
     let model = fitted_model(problem, &best, reference);
@@ -531,7 +559,18 @@ fn write_outputs(
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "wrote {}", a.out.display());
-    super::write_output(None, &s)
+    super::write_output(None, &s)?;
+    Ok(GaResult {
+        names,
+        lines: best.lines(),
+        points: best.axes.iter().map(|x| x.point).collect(),
+        best_error: st.best.error,
+        best_fitness: st.best.inverse_fitness(),
+        generations: st.generation,
+        seconds: st.elapsed_secs,
+        termination: outcome.termination,
+        distinct_solutions: st.archive.len(),
+    })
 }
 
 fn plot_fitness(path: &Path, st: &GaState) -> anyhow::Result<()> {
