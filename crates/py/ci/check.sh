@@ -41,8 +41,8 @@ suites = [root] if root.tag == "testsuite" else list(root)
 n = sum(int(s.get("tests", 0)) for s in suites)
 bad = sum(int(s.get("failures", 0)) + int(s.get("errors", 0)) for s in suites)
 skipped = sum(int(s.get("skipped", 0)) for s in suites)
-print(f"python: {n} tests, {bad} failed, {skipped} skipped")
-if n < 50 or bad:
+print(f"python: {n} tests, {bad} failed, {skipped} skipped or expected failures (xfail)")
+if n < 70 or bad:
     sys.exit("python: too few tests ran or some failed")
 PY
 t2=$(date +%s)
