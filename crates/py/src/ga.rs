@@ -28,10 +28,11 @@ use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays;
+use crate::arrays::{self, ArrayIn};
 use crate::choice::Choices;
 use crate::error::{Error, Result};
 use crate::kin::PyTreeModel;
+use crate::synth::axis_errors_of;
 use crate::task::PyTask;
 
 /// How often the waiting thread checks for Ctrl-C.
@@ -131,6 +132,8 @@ pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 /// A model and the angles it moves through; the result of decoding one individual.
 struct Decoded {
     model: TreeModel,
+    /// The unknowns (axes with their anchor points), for the axis errors.
+    state: State,
     /// Per frame (frame 1 included, zeros), relative to frame 1.
     angles: Vec<Vec<f64>>,
     error: f64,
@@ -187,6 +190,21 @@ impl PyGaSolution {
     #[getter]
     fn hits(&self) -> u64 {
         self.hits
+    }
+
+    /// Errors of every axis against true axes in the same frame and configuration (frame 1);
+    /// see :meth:`Solution.axis_errors`.
+    #[allow(clippy::type_complexity)]
+    fn axis_errors<'py>(
+        &self,
+        py: Python<'py>,
+        truth_axes: ArrayIn<'py>,
+    ) -> Result<(
+        Vec<String>,
+        Bound<'py, PyArrayDyn<f64>>,
+        Bound<'py, PyArrayDyn<f64>>,
+    )> {
+        axis_errors_of(py, &self.d.model, &self.d.state, &truth_axes)
     }
 
     fn __repr__(&self) -> String {
@@ -324,6 +342,21 @@ impl PyGaResult {
         engine_options(py, &self.options)
     }
 
+    /// Errors of every axis of the best mechanism against true axes in the same frame and configuration (frame 1);
+    /// see :meth:`Solution.axis_errors`.
+    #[allow(clippy::type_complexity)]
+    fn axis_errors<'py>(
+        &self,
+        py: Python<'py>,
+        truth_axes: ArrayIn<'py>,
+    ) -> Result<(
+        Vec<String>,
+        Bound<'py, PyArrayDyn<f64>>,
+        Bound<'py, PyArrayDyn<f64>>,
+    )> {
+        axis_errors_of(py, &self.best.model, &self.best.state, &truth_axes)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "GaResult(dof={}, frames={}, fitness={:.3e}, termination={}, generations={}, distinct_solutions={}, seconds={:.2})",
@@ -419,6 +452,7 @@ fn decode(
     angles.extend(st.angles.iter().cloned());
     Decoded {
         model,
+        state: st,
         angles,
         error: ind.error,
         fitness: ind.inverse_fitness(),

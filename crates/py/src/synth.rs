@@ -237,26 +237,7 @@ impl PySolution {
         Bound<'py, PyArrayDyn<f64>>,
         Bound<'py, PyArrayDyn<f64>>,
     )> {
-        let truth = arrays::lines("truth_axes", &truth_axes)?;
-        let fitted = self.sol.state.lines();
-        if truth.len() != fitted.len() {
-            return Err(Error::value(format!(
-                "truth_axes: {} rows for a solution of {} joints",
-                truth.len(),
-                fitted.len()
-            )));
-        }
-        let names = self.sol.model.qualified_joint_names();
-        let near: Vec<_> = self.sol.state.axes.iter().map(|a| a.point).collect();
-        let errs = hsy::quality::axis_errors(&names, &fitted, &near, &truth);
-        let n = errs.len();
-        let dir: Vec<f64> = errs.iter().map(|e| e.direction).collect();
-        let pos: Vec<f64> = errs.iter().map(|e| e.position).collect();
-        Ok((
-            errs.into_iter().map(|e| e.joint).collect(),
-            arrays::to_py(py, dir, &[n])?,
-            arrays::to_py(py, pos, &[n])?,
-        ))
+        axis_errors_of(py, &self.sol.model, &self.sol.state, &truth_axes)
     }
 
     fn __repr__(&self) -> String {
@@ -271,6 +252,41 @@ impl PySolution {
             self.sol.seconds
         )
     }
+}
+
+/// The axis errors of a fitted `model` with unknowns `state` (its anchor points near each
+/// joint) against `truth_axes`: the body of ``Solution.axis_errors`` and of the GA results'.
+#[allow(clippy::type_complexity)]
+pub fn axis_errors_of<'py>(
+    py: Python<'py>,
+    model: &handsynth_kinematics::TreeModel,
+    state: &hsy::State,
+    truth_axes: &ArrayIn<'py>,
+) -> Result<(
+    Vec<String>,
+    Bound<'py, PyArrayDyn<f64>>,
+    Bound<'py, PyArrayDyn<f64>>,
+)> {
+    let truth = arrays::lines("truth_axes", truth_axes)?;
+    let fitted = state.lines();
+    if truth.len() != fitted.len() {
+        return Err(Error::value(format!(
+            "truth_axes: {} rows for a solution of {} joints",
+            truth.len(),
+            fitted.len()
+        )));
+    }
+    let names = model.qualified_joint_names();
+    let near: Vec<_> = state.axes.iter().map(|a| a.point).collect();
+    let errs = hsy::quality::axis_errors(&names, &fitted, &near, &truth);
+    let n = errs.len();
+    let dir: Vec<f64> = errs.iter().map(|e| e.direction).collect();
+    let pos: Vec<f64> = errs.iter().map(|e| e.position).collect();
+    Ok((
+        errs.into_iter().map(|e| e.joint).collect(),
+        arrays::to_py(py, dir, &[n])?,
+        arrays::to_py(py, pos, &[n])?,
+    ))
 }
 
 /// The dict passed to the progress callback.

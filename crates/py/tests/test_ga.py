@@ -68,6 +68,15 @@ def test_finds_an_exact_solution_from_a_random_start(index_middle):
     assert res.options["population"] == 20 and res.options["local_search"] is True
     assert set(res.options) < set(hs.solve_ga_defaults())
     assert "termination=target_reached" in repr(res)
+    # axis errors against the subject (an exact solution from a random start need not be
+    # the subject, thesis Fig. 5.2, so only their form is checked here)
+    truth = hs.axes_at(index_middle.truth_model, index_middle.truth_angles[0])
+    for r in (res, res.solutions[0]):
+        names, dirs, poss = r.axis_errors(truth)
+        assert names == m.joint_names and dirs.shape == poss.shape == (11,)
+        assert np.all((dirs >= 0) & (dirs <= np.pi / 2 + 1e-12)) and np.all(poss >= 0)
+    with pytest.raises(hs.HandsynthError, match="10 rows for a solution of 11 joints"):
+        res.axis_errors(truth[:10])
 
 
 def test_same_seed_same_result_whatever_the_threads(index_middle):

@@ -281,6 +281,9 @@ class GaSolution:
     def found_at(self) -> int: ...
     @property
     def hits(self) -> int: ...
+    def axis_errors(
+        self, truth_axes: ArrayLike
+    ) -> Tuple[List[str], NDArray[np.float64], NDArray[np.float64]]: ...
 
 class GaResult:
     """The result of solve_ga(): best mechanism, distinct exact solutions, fitness history."""
@@ -311,6 +314,9 @@ class GaResult:
     def history(self) -> Dict[str, NDArray[Any]]: ...
     @property
     def options(self) -> Dict[str, Any]: ...
+    def axis_errors(
+        self, truth_axes: ArrayLike
+    ) -> Tuple[List[str], NDArray[np.float64], NDArray[np.float64]]: ...
 
 
 class Dims:
