@@ -29,7 +29,9 @@
 //! [`camera`]'s `opencv_io` docs: the format is not valid YAML), natural sort order (see
 //! [`sequence`]), the image filters (a Gaussian blur, an integral image and bilinear
 //! sampling on `f32` buffers; the `image`/`imageproc` filters work on integer buffers and
-//! would add a conversion per stage).
+//! would add a conversion per stage), the minimum-cost assignment of tracks to candidates
+//! (see [`track::assign`]: a handful of rows, and the crates offering Kuhn–Munkres want
+//! integer weights), and run-based connected components (see [`marker::contour`]).
 #![deny(missing_docs)]
 
 pub mod camera;

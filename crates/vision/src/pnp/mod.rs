@@ -7,24 +7,24 @@
 //! camera sees clockwise on screen (positive shoelace area in pixel coordinates, `v` down).
 //!
 //! Three solvers, one entry point ([`solve_square`]):
-//! * [`PoseMethod::Ippe`] — Infinitesimal Plane-based Pose Estimation [1]: both planar
+//! * [`PoseMethod::Ippe`] — Infinitesimal Plane-based Pose Estimation \[1\]: both planar
 //!   minima in closed form from the homography, each polished by Gauss-Newton on the image
 //!   error. The default.
-//! * [`PoseMethod::OrthogonalIteration`] — Lu, Hager, Mjolsness [2], started the classic way
+//! * [`PoseMethod::OrthogonalIteration`] — Lu, Hager, Mjolsness \[2\], started the classic way
 //!   (weak perspective). Guarded: rotations are forced proper, but it returns the one minimum
 //!   it reached, which is the mirror pose more often than not at large tilt (see the tests).
 //! * [`PoseMethod::Rpp`] — Robust Pose Estimation from a Planar target, Schweighofer and
-//!   Pinz [3]: OI, then the second minimum of the error along the ambiguity direction, OI from
+//!   Pinz \[3\]: OI, then the second minimum of the error along the ambiguity direction, OI from
 //!   there, the lower error wins (thesis §3.5.5 "OI refined by RPE").
 //!
 //! Every solver returns both minima where it finds them ([`PoseEstimate`]), their image
 //! errors and an ambiguity measure, so that a tracker can use the previous frame's pose to
 //! choose between them ([`PoseEstimate::choose_with_prior`]).
 //!
-//! [1] T. Collins, A. Bartoli, "Infinitesimal Plane-Based Pose Estimation", IJCV 109, 2014.
-//! [2] C.-P. Lu, G. D. Hager, E. Mjolsness, "Fast and globally convergent pose estimation
+//! \[1\] T. Collins, A. Bartoli, "Infinitesimal Plane-Based Pose Estimation", IJCV 109, 2014.
+//! \[2\] C.-P. Lu, G. D. Hager, E. Mjolsness, "Fast and globally convergent pose estimation
 //!     from video images", IEEE TPAMI 22(6), 2000.
-//! [3] G. Schweighofer, A. Pinz, "Robust pose estimation from a planar target", IEEE TPAMI
+//! \[3\] G. Schweighofer, A. Pinz, "Robust pose estimation from a planar target", IEEE TPAMI
 //!     28(12), 2006.
 
 mod ippe;

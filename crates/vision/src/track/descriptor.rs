@@ -1,4 +1,4 @@
-//! A DAISY-style local descriptor (Tola, Lepetit, Fua, thesis §3.5.4 [85]): gradient
+//! A DAISY-style local descriptor (Tola, Lepetit, Fua, thesis §3.5.4 \[85\]): gradient
 //! orientation maps, each smoothed by a Gaussian, sampled at a centre and on rings of points
 //! around it; every sampled 8-bin histogram is normalised to unit length.
 //!
