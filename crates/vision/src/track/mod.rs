@@ -104,7 +104,8 @@ pub struct FrameObservation {
     pub index: usize,
     /// Markers found, in finger order; missing fingers are absent.
     pub markers: Vec<MarkerObservation>,
-    /// Candidates the detector found (including unmatched ones).
+    /// Candidates the detector found in the area searched (the regions of interest around
+    /// the tracks, or the whole frame), matched or not.
     pub candidates: usize,
 }
 
