@@ -191,6 +191,11 @@ impl PoseComparison {
     pub fn median_mm(&self) -> f64 {
         median(self.errors.iter().map(|e| e.1).collect())
     }
+
+    /// Poses off by more than `deg` or `mm` (flipped planar minima, swapped identities).
+    pub fn outliers(&self, deg: f64, mm: f64) -> usize {
+        self.errors.iter().filter(|e| e.0 > deg || e.1 > mm).count()
+    }
 }
 
 /// The median (upper middle element); NaN when empty.

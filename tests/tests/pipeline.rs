@@ -149,6 +149,27 @@ fn small_pipeline_tracks_accurately_and_solves() {
     check_report(out, 3);
 }
 
+/// A median hides a minority of wrong poses: at most 10 % of the tracked poses of the small
+/// case may be off by more than 5 deg (a flip to the other planar minimum, 10-30 deg away for
+/// these markers) or 5 mm (a swapped identity moves a pose by the 15-20 mm between adjacent
+/// nails). Measured: 46 of 150 — the thumb's marker on the wrong planar minimum (15-29 deg
+/// off) in 26 of the 30 used frames and the third finger's from frame 42 on (40-75 deg).
+#[test]
+#[ignore = "vision: the tracker holds planar-pose flips (thumb 15-29 deg off in 26 of 30 frames)"]
+fn small_pipeline_tracked_poses_have_few_flips_or_swaps() {
+    let cmp = tracked_vs_truth(small_run());
+    let bad = cmp.outliers(5.0, 5.0);
+    eprintln!(
+        "small case: {bad} of {} tracked poses off by > 5 deg or > 5 mm",
+        cmp.errors.len()
+    );
+    assert!(
+        bad * 10 <= cmp.errors.len(),
+        "{bad} of {} tracked poses off by more than 5 deg or 5 mm",
+        cmp.errors.len()
+    );
+}
+
 #[test]
 fn a_miscalibrated_camera_gives_large_pose_errors() {
     let dir = tempfile::tempdir().expect("tmp");
