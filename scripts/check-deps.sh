@@ -12,6 +12,7 @@ declare -A allowed=(
     [handsynth-viewer]="handsynth-dualquat handsynth-kinematics handsynth-synth handsynth-vision"
     [handsynth-py]="handsynth-dualquat handsynth-kinematics handsynth-synth handsynth-vision"
     [handsynth]="handsynth-dualquat handsynth-kinematics handsynth-synth handsynth-vision handsynth-viewer"
+    [handsynth-e2e]="handsynth-dualquat handsynth-kinematics"
 )
 
 members=$(cargo metadata --format-version 1 --no-deps --offline 2>/dev/null \
