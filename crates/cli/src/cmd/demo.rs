@@ -7,7 +7,11 @@
 //! marker image per frame; tracking back to nail poses in the camera frame; frame selection
 //! (thesis §3.7); LM synthesis from the nominal hand (the initialisation estimates the base
 //! transform camera ← model); axis errors against the truth measured at the fitted anchor
-//! points (near the joints, not at the camera origin); plots and `report.html`.
+//! points (near the joints, not at the camera origin); plots and `report.html` (the PNGs
+//! inlined as data URIs, so the page opens on its own). With `--ga`, the GA search of
+//! `handsynth solve -S ga` ([`super::solve_ga::execute`], not a copy of it) runs on the tracked
+//! poses after LM and its result joins the report. `axes.json` and `summary.json` carry the
+//! numbers the end-to-end tests (tests/) check.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -45,10 +49,11 @@ position error (measured at the fitted anchor point near the joint) next to the 
 predicted standard deviation.\n\n\
 DIR receives model.json, model.urdf, axes.txt and anglesTest.txt (thesis format), truth.json, \
 tracked.json, camera.yml, errors.csv, convergence.png, axis_errors.png, pose_errors.png and \
-report.html (one page embedding the plots), axes.json (fitted and true axes in the camera \
+report.html (one self-contained page, the plots inlined), axes.json (fitted and true axes in the camera \
 frame with their anchor points) and summary.json (the numbers of the summary), plus frames/ \
-with the rendered images, their truth.json (every frame's true nail poses in the camera frame) \
-and camera.yml when --keep-frames is given.\n\n\
+with the rendered images, their truth.json (every frame's true nail poses in the camera frame), \
+camera.yml and labels.json (the first frame's finger positions, for `handsynth track \
+--labels`) when --keep-frames is given.\n\n\
 With --ga, the hybrid GA search (`handsynth solve -S ga --init nominal`) runs on the tracked \
 poses after LM; its files go to DIR/ga and the report shows its fitness curve and its axis \
 errors next to LM's.",
@@ -129,7 +134,8 @@ const FINGERS: [Finger; 5] = [
     Finger::Thumb,
 ];
 
-/// Everything the pipeline produced (the e2e tests read it).
+/// Everything the pipeline produced (also written to DIR/summary.json, which the e2e tests
+/// in tests/ read).
 pub struct Outcome {
     /// Per-axis rows.
     pub axes: Vec<AxisRow>,
