@@ -34,6 +34,8 @@ struct Cli {
 }
 
 /// The subcommands. Add one variant and one dispatch line per command.
+// Parsed once per process: the size of the largest variant's options does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 enum Command {
     Model(cmd::model::Args),

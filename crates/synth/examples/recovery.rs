@@ -24,11 +24,25 @@ fn main() {
     if let Ok(s) = std::env::var("PRIOR") {
         opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();
     }
+    if let Ok(s) = std::env::var("RANGEW") {
+        opts.range_weight = s.parse().unwrap();
+    }
+    if let Ok(s) = std::env::var("INNER") {
+        opts.lm.inner_iterations = s.parse().unwrap();
+    }
+    if let Ok(s) = std::env::var("SLACK") {
+        opts.range_slack = s.parse().unwrap();
+    }
+    if let Ok(s) = std::env::var("ITERS") {
+        opts.lm.max_iterations = s.parse().unwrap();
+    }
     if let Ok(s) = std::env::var("RESTARTS") {
         opts.restarts = s.parse().unwrap();
     }
     let mut ok = 0;
     let mut times = Vec::new();
+    let mut dirs = Vec::new();
+    let mut poss = Vec::new();
     for s in 0..n {
         let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
         let q = support::angles(&subj, m, 2000 + s);
@@ -47,6 +61,8 @@ fn main() {
         let rec = ed < 1e-6 && ep < 1e-6;
         ok += rec as usize;
         times.push(sol.seconds);
+        dirs.push(ed);
+        poss.push(ep);
         println!(
             "subject {s}: recovered {rec} dir {ed:.2e} rad pos {ep:.2e} mm  rms {:.2e} mm  init rms {:.2} mm  attempts {} runs {:?} time {:.3} s rank {}/{}",
             sol.rms.0,
@@ -58,7 +74,14 @@ fn main() {
             sol.identifiability.parameters,
         );
     }
-    times.sort_by(f64::total_cmp);
-    let med = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
-    println!("m = {m}: recovered {ok} / {n}, median time {med:.3} s");
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let med = median(&mut times);
+    println!(
+        "m = {m}: recovered {ok} / {n}, median time {med:.3} s, median of the worst axis error {:.2e} rad {:.2e} mm",
+        median(&mut dirs),
+        median(&mut poss)
+    );
 }

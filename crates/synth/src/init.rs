@@ -158,6 +158,7 @@ fn ik_round(
     let st = State {
         axes,
         angles: q.to_vec(),
+        offsets: Vec::new(),
     };
     let opts = LmOptions {
         max_iterations: 100,
@@ -287,5 +288,9 @@ pub fn state_from_model(model: &TreeModel, base: &DualQuat, q: &[Vec<f64>]) -> S
         .iter()
         .map(|qj| qj.iter().zip(&q[0]).map(|(a, b)| a - b).collect())
         .collect();
-    State { axes, angles }
+    State {
+        axes,
+        angles,
+        offsets: Vec::new(),
+    }
 }

@@ -11,6 +11,7 @@
 //!   quality report (errors against a truth, predicted standard deviations, undetermined
 //!   parameters).
 //!
+//! * [`noise`]: the noise experiments of thesis App. A (start from the truth perturbed).
 //! * [`ga`]: the hybrid genetic algorithm (thesis §5.3.2-5.4, App. B), resumable and
 //!   deterministic whatever the thread count.
 //!
@@ -27,6 +28,7 @@ mod error;
 pub mod ga;
 pub mod init;
 mod lm;
+pub mod noise;
 pub mod problem;
 pub mod quality;
 mod solve;

@@ -68,6 +68,17 @@ pub struct LmOptions {
     pub initial_lambda: f64,
     /// Stop when the cost (½ Σ r², mm²) falls below this.
     pub cost_floor: f64,
+    /// Inner iterations (as Ceres's `use_inner_iterations`, a nonlinear variable
+    /// projection): after every step, each frame's angles are re-optimised with the axes
+    /// held, by up to this many damped Gauss-Newton iterations per frame (frames in
+    /// parallel). 0: off. This keeps the angles at their optimum for the current axes, so
+    /// the outer iteration effectively minimises over the axes alone, whose basin is much
+    /// larger than the joint problem's.
+    #[serde(default)]
+    pub inner_iterations: usize,
+    /// Hold the angles: steps move the axes only.
+    #[serde(default)]
+    pub fix_angles: bool,
 }
 
 impl Default for LmOptions {
@@ -79,6 +90,8 @@ impl Default for LmOptions {
             linear: LinearSolver::Schur,
             initial_lambda: 1e-3,
             cost_floor: 1e-24,
+            inner_iterations: 0,
+            fix_angles: false,
         }
     }
 }
@@ -218,8 +231,11 @@ impl Problem {
     /// Assembles the normal equations (analytic Jacobian) at `st`.
     pub(crate) fn normal(&self, st: &State, prior: Option<&Prior>) -> Normal {
         let r = self.n_joints();
-        let nl = 4 * self.n_free();
+        let nf = 4 * self.n_free();
+        let off = self.n_offsets() > 0;
+        let nl = self.n_global();
         let f_count = self.n_frames - 1;
+        let bounds = self.limit_bounds(st);
         let per_frame: Vec<(FrameSys, DMatrix<f64>, DVector<f64>)> = (0..f_count)
             .into_par_iter()
             .map(|f| {
@@ -269,13 +285,19 @@ impl Problem {
                         gt[i] += wt * (st.angles[f][i] - t[i]);
                     }
                 }
-                if let Some((lo, hi, wt)) = &self.limits {
+                if let Some((lo, hi, wt, _)) = &bounds {
                     for i in 0..r {
                         let a = st.angles[f][i];
                         let e = a - a.clamp(lo[i], hi[i]);
                         if e != 0.0 {
                             v[(i, i)] += wt;
                             gt[i] += wt * e;
+                            if off {
+                                // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
+                                w[(nf + i, i)] += wt;
+                                u[(nf + i, nf + i)] += wt;
+                                gl[nf + i] += wt * e;
+                            }
                         }
                     }
                 }
@@ -289,6 +311,14 @@ impl Problem {
             u += uf;
             gl += gf;
             frames.push(fs);
+        }
+        if let (true, Some((_, _, wt, first))) = (off, &bounds) {
+            for (i, e) in first.iter().enumerate() {
+                if *e != 0.0 {
+                    u[(nf + i, nf + i)] += wt;
+                    gl[nf + i] += wt * e;
+                }
+            }
         }
         if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..r {
@@ -307,7 +337,12 @@ impl Problem {
 
     /// The damped step `(δ_axes, δ_angles per frame)` and the predicted reduction of the
     /// cost, by the Schur complement. `None` when the reduced system is not positive definite.
-    fn schur_step(&self, n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+    fn schur_step(
+        &self,
+        n: &Normal,
+        lambda: f64,
+        fix_angles: bool,
+    ) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
         let nl = n.u.nrows();
         let r = self.n_joints();
         let elim: Vec<_> = n
@@ -336,7 +371,7 @@ impl Problem {
             s[(i, i)] += lambda * diag_floor(n.u[(i, i)], umax);
             b[(i, 0)] = -n.gl[i];
         }
-        for (_, z, zg) in &elim {
+        for (_, z, zg) in elim.iter().filter(|_| !fix_angles) {
             for i in 0..nl {
                 for j in 0..nl {
                     s[(i, j)] -= z[(i, j)];
@@ -356,6 +391,9 @@ impl Problem {
             .par_iter()
             .zip(&n.frames)
             .map(|((ch, _, _), fs)| {
+                if fix_angles {
+                    return vec![0.0; r];
+                }
                 let rhs = -(&fs.gt + fs.w.transpose() * &dlv);
                 ch.solve(&rhs).as_slice().to_vec()
             })
@@ -454,7 +492,8 @@ impl Problem {
                 out.extend(a.iter().zip(t).map(|(x, y)| w.sqrt() * (x - y)));
             }
         }
-        if let Some((lo, hi, w)) = &self.limits {
+        if let Some((lo, hi, w, first)) = &self.limit_bounds(st) {
+            out.extend(first.iter().map(|e| w.sqrt() * e));
             for a in &st.angles {
                 out.extend((0..a.len()).map(|i| w.sqrt() * (a[i] - a[i].clamp(lo[i], hi[i]))));
             }
@@ -463,7 +502,7 @@ impl Problem {
     }
 
     fn split_step(&self, x: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
-        let nl = 4 * self.n_free();
+        let nl = self.n_global();
         let r = self.n_joints();
         let dl = x[..nl].to_vec();
         let dt = (0..self.n_frames - 1)
@@ -476,7 +515,7 @@ impl Problem {
     /// free axis then `r` per frame), as MINPACK's `fdjac2`.
     pub(crate) fn fd_jacobian(&self, st: &State, prior: Option<&Prior>) -> (Vec<f64>, Mat<f64>) {
         let r0 = self.residual_vector(st, prior);
-        let nvar = 4 * self.n_free() + self.n_joints() * (self.n_frames - 1);
+        let nvar = self.n_global() + self.n_joints() * (self.n_frames - 1);
         let h = f64::EPSILON.sqrt();
         let cols: Vec<Vec<f64>> = (0..nvar)
             .into_par_iter()
@@ -544,6 +583,127 @@ impl Problem {
     }
 }
 
+impl Problem {
+    /// Sum of squares of relative frame `f`'s terms (data, angle prior, joint-range penalty)
+    /// at angles `th`.
+    fn frame_sq(
+        &self,
+        axes: &[crate::Axis],
+        th: &[f64],
+        f: usize,
+        bounds: &Option<crate::problem::Bounds>,
+    ) -> f64 {
+        let mut c = 0.0;
+        for k in 0..self.n_branches() {
+            if let Some(b) = self.block_at(axes, th, f, k, false, false) {
+                c += b.r.iter().map(|x| x * x).sum::<f64>();
+            }
+        }
+        if let Some((t, w)) = &self.angle_prior {
+            c += w * th
+                .iter()
+                .zip(t)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>();
+        }
+        if let Some((lo, hi, w, _)) = bounds {
+            for i in 0..th.len() {
+                let e = th[i] - th[i].clamp(lo[i], hi[i]);
+                c += w * e * e;
+            }
+        }
+        c
+    }
+
+    /// Re-optimises every frame's angles with the axes held: up to `iterations` damped
+    /// Gauss-Newton steps per frame, each accepted only when it lowers that frame's cost
+    /// (so the total cost never rises). Frames in parallel.
+    pub fn optimise_angles(&self, st: State, iterations: usize) -> State {
+        if iterations == 0 {
+            return st;
+        }
+        let r = self.n_joints();
+        let axes = &st.axes;
+        let bounds = self.limit_bounds(&st);
+        let angles: Vec<Vec<f64>> = st
+            .angles
+            .par_iter()
+            .enumerate()
+            .map(|(f, th0)| {
+                let mut th = th0.clone();
+                let mut c = self.frame_sq(axes, &th, f, &bounds);
+                let mut mu = 1e-8;
+                let mut it = 0;
+                while it < iterations && c > 1e-30 {
+                    it += 1;
+                    let mut v = DMatrix::<f64>::zeros(r, r);
+                    let mut g = DVector::<f64>::zeros(r);
+                    for k in 0..self.n_branches() {
+                        let Some(b) = self.block_at(axes, &th, f, k, true, false) else {
+                            continue;
+                        };
+                        let chain = &self.chains[k];
+                        for (ca, &ia) in chain.iter().enumerate() {
+                            g[ia] += dot6(&b.jt[ca], &b.r);
+                            for (cb, &ib) in chain.iter().enumerate() {
+                                v[(ia, ib)] += dot6(&b.jt[ca], &b.jt[cb]);
+                            }
+                        }
+                    }
+                    if let Some((t, w)) = &self.angle_prior {
+                        for i in 0..r {
+                            v[(i, i)] += w;
+                            g[i] += w * (th[i] - t[i]);
+                        }
+                    }
+                    if let Some((lo, hi, w, _)) = &bounds {
+                        for i in 0..r {
+                            let e = th[i] - th[i].clamp(lo[i], hi[i]);
+                            if e != 0.0 {
+                                v[(i, i)] += w;
+                                g[i] += w * e;
+                            }
+                        }
+                    }
+                    let max = (0..r).map(|i| v[(i, i)]).fold(0.0, f64::max);
+                    let mut improved = false;
+                    for _ in 0..8 {
+                        let mut vd = v.clone();
+                        for i in 0..r {
+                            vd[(i, i)] += mu * diag_floor(v[(i, i)], max);
+                        }
+                        let Some(ch) = vd.cholesky() else {
+                            mu *= 10.0;
+                            continue;
+                        };
+                        let d = ch.solve(&(-&g));
+                        let cand: Vec<f64> = th.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
+                        let c2 = self.frame_sq(axes, &cand, f, &bounds);
+                        if c2.is_finite() && c2 < c {
+                            let rel = (c - c2) / c;
+                            th = cand;
+                            c = c2;
+                            mu = (mu * 0.1).max(1e-12);
+                            improved = rel > 1e-14;
+                            break;
+                        }
+                        mu *= 10.0;
+                    }
+                    if !improved {
+                        break;
+                    }
+                }
+                th
+            })
+            .collect();
+        State {
+            axes: st.axes,
+            angles,
+            offsets: st.offsets,
+        }
+    }
+}
+
 fn dot6(a: &[f64; 6], b: &[f64; 6]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
 }
@@ -571,6 +731,12 @@ pub fn levenberg_marquardt(
     opts.validate()?;
     let start = Instant::now();
     let mut st = st;
+    if problem.n_offsets() > 0 && st.offsets.len() != problem.n_joints() {
+        st.offsets = problem.optimal_offsets(&st);
+    } else if problem.n_offsets() == 0 {
+        st.offsets.clear();
+    }
+    let mut st = problem.optimise_angles(st, opts.inner_iterations);
     let mut cost = problem.cost(&st, prior);
     if !cost.is_finite() {
         return Err(Error::Numerical(
@@ -602,7 +768,7 @@ pub fn levenberg_marquardt(
         let step = match (opts.jacobian, opts.linear) {
             (JacobianMode::Analytic, LinearSolver::Schur) => normal
                 .as_ref()
-                .and_then(|n| problem.schur_step(n, lambda)),
+                .and_then(|n| problem.schur_step(n, lambda, opts.fix_angles)),
             (JacobianMode::Analytic, LinearSolver::Dense) => normal
                 .as_ref()
                 .and_then(|n| problem.dense_step(n, lambda)),
@@ -626,7 +792,8 @@ pub fn levenberg_marquardt(
         let mut stop_reason = None;
         match step {
             Some((dl, dt, pred)) => {
-                let cand = problem.retract(&st, &dl, &dt);
+                let cand =
+                    problem.optimise_angles(problem.retract(&st, &dl, &dt), opts.inner_iterations);
                 let c_new = problem.cost(&cand, prior);
                 let rho = if pred > 0.0 {
                     (cost - c_new) / pred
@@ -777,5 +944,114 @@ impl Problem {
             }
         }
         j
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use handsynth_kinematics::{fk_all, nominal_hand, Task};
+    use rand::{Rng, SeedableRng};
+
+    /// A nominal-hand problem at random angles, with the relative range penalty on and a
+    /// state whose angles are perturbed so that some exceed their ranges.
+    fn setup() -> (Problem, State) {
+        let h = nominal_hand();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let q: Vec<Vec<f64>> = (0..8)
+            .map(|_| {
+                h.joints()
+                    .map(|j| rng.random_range(j.lower..=j.upper))
+                    .collect()
+            })
+            .collect();
+        let per: Vec<Vec<_>> = q.iter().map(|x| fk_all(&h, x)).collect();
+        let poses = (0..h.n_branches())
+            .map(|k| per.iter().map(|f| f[k]).collect())
+            .collect();
+        let task = Task::from_poses(h.branches.iter().map(|b| b.name.clone()).collect(), poses);
+        let mut p = Problem::new(&h, &task, 50.0).unwrap();
+        let (lo, hi) = p.model.limits();
+        p.set_relative_limits(Some((lo, hi, 1e2)));
+        let mut st =
+            crate::init::state_from_model(&h, &handsynth_dualquat::DualQuat::identity(), &q);
+        for f in &mut st.angles {
+            for x in f.iter_mut() {
+                *x *= 1.3;
+                *x += rng.random_range(-0.05..0.05);
+            }
+        }
+        st.offsets = p.optimal_offsets(&st);
+        for c in &mut st.offsets {
+            *c += 0.01;
+        }
+        (p, st)
+    }
+
+    #[test]
+    fn gradient_with_range_penalty_matches_central_differences() {
+        let (p, st) = setup();
+        assert!(p.n_offsets() > 0);
+        let cost = p.cost(&st, None);
+        let data = {
+            let mut q = p.clone();
+            q.set_limits(None);
+            q.cost(&st, None)
+        };
+        assert!(
+            cost > data * 1.0001,
+            "the perturbed angles must violate some ranges"
+        );
+        let n = p.normal(&st, None);
+        let nl = p.n_global();
+        let h = 1e-6;
+        let mut worst = 0.0f64;
+        // Offsets and a few angles of frame 0.
+        let mut check = |dl: Vec<f64>, dt: Vec<Vec<f64>>, analytic: f64| {
+            let neg = |v: &[f64]| v.iter().map(|x| -x).collect::<Vec<_>>();
+            let cp = p.cost(&p.retract(&st, &dl, &dt), None);
+            let cm = p.cost(
+                &p.retract(
+                    &st,
+                    &neg(&dl),
+                    &dt.iter().map(|d| neg(d)).collect::<Vec<_>>(),
+                ),
+                None,
+            );
+            let fd = (cp - cm) / (2.0 * h);
+            worst = worst.max((fd - analytic).abs() / (1.0 + analytic.abs()));
+        };
+        let r = p.n_joints();
+        let zeros_t = vec![vec![0.0; r]; p.n_frames - 1];
+        for i in 0..r {
+            let mut dl = vec![0.0; nl];
+            dl[nl - r + i] = h;
+            check(dl, zeros_t.clone(), n.gl[nl - r + i]);
+        }
+        for i in 0..r {
+            let mut dt = zeros_t.clone();
+            dt[0][i] = h;
+            check(vec![0.0; nl], dt, n.frames[0].gt[i]);
+        }
+        assert!(worst < 1e-5, "relative gradient mismatch {worst:e}");
+    }
+
+    #[test]
+    fn inner_iterations_never_raise_the_cost_and_lm_with_penalty_descends() {
+        let (p, st) = setup();
+        let c0 = p.cost(&st, None);
+        let st2 = p.optimise_angles(st.clone(), 10);
+        let c1 = p.cost(&st2, None);
+        assert!(c1 <= c0 && c1 < 0.5 * c0, "{c0:e} -> {c1:e}");
+        let opts = LmOptions {
+            max_iterations: 30,
+            inner_iterations: 5,
+            ..LmOptions::default()
+        };
+        let (st3, sum) =
+            levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue).unwrap();
+        assert!(sum.final_cost < c1, "{:e} vs {c1:e}", sum.final_cost);
+        assert_eq!(st3.offsets.len(), p.n_joints());
     }
 }

@@ -115,6 +115,10 @@ pub struct State {
     pub axes: Vec<Axis>,
     /// `angles[j - 2][i]`: joint `i`'s angle in frame `j` relative to frame 1.
     pub angles: Vec<Vec<f64>>,
+    /// The absolute angles of frame 1 as seen by the joint-range penalty
+    /// ([`Problem::set_relative_limits`]), one per joint; empty when that penalty is off
+    /// (the solver fills it in).
+    pub offsets: Vec<f64>,
 }
 
 impl State {
@@ -123,6 +127,10 @@ impl State {
         self.axes.iter().map(Axis::line).collect()
     }
 }
+
+/// Joint-range bounds on the angles as stored: `(lower, upper, weight, frame-1 excess per
+/// joint)` ([`Problem::limit_bounds`]).
+pub(crate) type Bounds = (Vec<f64>, Vec<f64>, f64, Vec<f64>);
 
 /// The prior: a pull of every free axis toward a reference axis.
 #[derive(Clone, Debug)]
@@ -173,6 +181,9 @@ pub struct Problem {
     /// Optional joint-range penalty: `(lower, upper, weight)`, applied to the angles as
     /// stored (absolute in the initialisation's inverse kinematics).
     pub(crate) limits: Option<(Vec<f64>, Vec<f64>, f64)>,
+    /// The limits bound absolute angles `c + Δθ` whose frame-1 values `c` are unknown
+    /// ([`Problem::set_relative_limits`]).
+    pub(crate) limits_relative: bool,
 }
 
 impl Problem {
@@ -228,6 +239,7 @@ impl Problem {
             angle_prior: None,
             ignore_roll: false,
             limits: None,
+            limits_relative: false,
         };
         p.set_free(vec![true; r]);
         Ok(p)
@@ -267,6 +279,7 @@ impl Problem {
             angle_prior: None,
             ignore_roll: false,
             limits: None,
+            limits_relative: false,
         };
         p.set_free(vec![false; r]);
         Ok(p)
@@ -276,6 +289,114 @@ impl Problem {
     /// (mm² per rad²).
     pub fn set_angle_prior(&mut self, prior: Option<(Vec<f64>, f64)>) {
         self.angle_prior = prior;
+    }
+
+    /// Sets (or clears) a joint-range penalty on the angles as stored: per joint, angles
+    /// below `lower` or above `upper` cost `weight · excess²` (mm² per rad²).
+    pub fn set_limits(&mut self, limits: Option<(Vec<f64>, Vec<f64>, f64)>) {
+        self.limits = limits;
+        self.limits_relative = false;
+    }
+
+    /// Sets (or clears) a joint-range penalty on the *absolute* angles `c_i + Δθ_ji` of
+    /// every frame (frame 1 included, where `Δθ = 0`), where the frame-1 angles `c_i` are
+    /// not known: for each joint, `c_i` is the value that minimises the penalty for the
+    /// current relative angles (the middle of the feasible interval when the angles' spread
+    /// fits the range). The penalty is therefore zero for any set of relative angles that a
+    /// hand moving within its ranges can produce, and it grows when a frame's angle would
+    /// need the joint beyond its range: it rules out the mirrored ("elbow-flipped")
+    /// configurations of nearly planar finger chains without knowing the first frame's
+    /// angles.
+    pub fn set_relative_limits(&mut self, limits: Option<(Vec<f64>, Vec<f64>, f64)>) {
+        self.limits = limits;
+        self.limits_relative = true;
+    }
+
+    /// Number of joint-range offsets among the unknowns (one per joint with relative
+    /// limits, else 0).
+    pub fn n_offsets(&self) -> usize {
+        if self.limits.is_some() && self.limits_relative {
+            self.n_joints()
+        } else {
+            0
+        }
+    }
+
+    /// Number of unknowns shared by all frames: 4 per free axis, then the offsets.
+    pub fn n_global(&self) -> usize {
+        4 * self.n_free() + self.n_offsets()
+    }
+
+    /// The frame-1 angles that minimise the relative joint-range penalty for the relative
+    /// angles of `st` (per joint: the middle of the feasible interval when the angles'
+    /// spread fits the range, else the balance point of the violations).
+    pub fn optimal_offsets(&self, st: &State) -> Vec<f64> {
+        let Some((lo, hi, _)) = self.limits.as_ref() else {
+            return Vec::new();
+        };
+        let r = lo.len();
+        (0..r)
+            .map(|i| {
+                let xs = st.angles.iter().map(|a| a[i]).chain(std::iter::once(0.0));
+                let (mn, mx) = xs
+                    .clone()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                        (a.min(x), b.max(x))
+                    });
+                if mx - mn <= hi[i] - lo[i] {
+                    return 0.5 * ((lo[i] - mn) + (hi[i] - mx));
+                }
+                // g'(c) = 2 Σ [(c + x − hi)⁺ − (lo − c − x)⁺] is non-decreasing: bisect.
+                let (mut a, mut b) = (lo[i] - mx, hi[i] - mn);
+                for _ in 0..100 {
+                    let c = 0.5 * (a + b);
+                    let d: f64 = xs
+                        .clone()
+                        .map(|x| (c + x - hi[i]).max(0.0) - (lo[i] - c - x).max(0.0))
+                        .sum();
+                    if d > 0.0 {
+                        b = c;
+                    } else {
+                        a = c;
+                    }
+                }
+                0.5 * (a + b)
+            })
+            .collect()
+    }
+
+    /// The bounds on the angles *as stored* at `st`: the limits themselves, or for relative
+    /// limits the limits shifted by the frame-1 angles (`st.offsets`, or the optimal ones
+    /// when `st` has none); also, per joint, frame 1's own excess (relative limits only).
+    /// Joints of inactive branches get no bounds.
+    pub(crate) fn limit_bounds(&self, st: &State) -> Option<Bounds> {
+        let (lo, hi, w) = self.limits.as_ref()?;
+        if !self.limits_relative {
+            return Some((lo.clone(), hi.clone(), *w, Vec::new()));
+        }
+        let r = lo.len();
+        let mut used = vec![false; r];
+        for (k, ch) in self.chains.iter().enumerate() {
+            if self.active[k] {
+                for &i in ch {
+                    used[i] = true;
+                }
+            }
+        }
+        let c = if st.offsets.len() == r {
+            st.offsets.clone()
+        } else {
+            self.optimal_offsets(st)
+        };
+        let mut l2 = vec![f64::NEG_INFINITY; r];
+        let mut h2 = vec![f64::INFINITY; r];
+        let mut first = vec![0.0; r];
+        for i in (0..r).filter(|&i| used[i]) {
+            l2[i] = lo[i] - c[i];
+            h2[i] = hi[i] - c[i];
+            first[i] = c[i] - c[i].clamp(lo[i], hi[i]);
+        }
+        Some((l2, h2, *w, first))
     }
 
     /// Chooses which axes are unknown.
@@ -348,17 +469,30 @@ impl Problem {
 
     /// The 6 residuals of branch `k` in relative frame `f`, with derivatives when `jac`.
     pub(crate) fn block(&self, st: &State, f: usize, k: usize, jac: bool) -> Option<Block> {
+        self.block_at(&st.axes, &st.angles[f], f, k, jac, jac)
+    }
+
+    /// [`Problem::block`] at explicit axes and angles `th` of relative frame `f`; `jac`: the
+    /// angle derivatives, `axis_jac`: the axis derivatives too.
+    pub(crate) fn block_at(
+        &self,
+        axes: &[Axis],
+        th: &[f64],
+        f: usize,
+        k: usize,
+        jac: bool,
+        axis_jac: bool,
+    ) -> Option<Block> {
         let ti = self.tj_inv[k][f]?;
         if !self.active[k] {
             return None;
         }
         let chain = &self.chains[k];
         let n = chain.len();
-        let th = &st.angles[f];
         let mut lines = Vec::with_capacity(n);
         let mut exps = Vec::with_capacity(n);
         for &i in chain {
-            let l = st.axes[i].line();
+            let l = axes[i].line();
             exps.push(exp_revolute(&l, th[i]));
             lines.push(l);
         }
@@ -409,9 +543,9 @@ impl Problem {
             let left = prefix[c];
             let s = DualQuat::from_line(&lines[c]);
             jt[c] = d_res(left * (s * exps[c]).scale(0.5) * right);
-            if self.free[i] {
+            if axis_jac && self.free[i] {
                 let sn = (0.5 * th[i]).sin();
-                for (a, dl) in st.axes[i].tangent_lines().iter().enumerate() {
+                for (a, dl) in axes[i].tangent_lines().iter().enumerate() {
                     jl[c][a] = d_res(left * dl.scale(sn) * right);
                 }
             }
@@ -499,7 +633,8 @@ impl Problem {
                 c += w * a.iter().zip(t).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
             }
         }
-        if let Some((lo, hi, w)) = &self.limits {
+        if let Some((lo, hi, w, first)) = &self.limit_bounds(st) {
+            c += w * first.iter().map(|e| e * e).sum::<f64>();
             for a in &st.angles {
                 for i in 0..a.len() {
                     let e = a[i] - a[i].clamp(lo[i], hi[i]);
@@ -539,6 +674,20 @@ impl Problem {
             .zip(dt)
             .map(|(a, d)| a.iter().zip(d).map(|(x, y)| x + y).collect())
             .collect();
-        State { axes, angles }
+        let nf = 4 * self.n_free();
+        let offsets = if self.n_offsets() > 0 && st.offsets.len() == self.n_joints() {
+            st.offsets
+                .iter()
+                .zip(&dl[nf..nf + self.n_joints()])
+                .map(|(c, d)| c + d)
+                .collect()
+        } else {
+            st.offsets.clone()
+        };
+        State {
+            axes,
+            angles,
+            offsets,
+        }
     }
 }

@@ -6,12 +6,30 @@
 //!    the axes fixed by earlier stages held; then the whole tree together, from the staged
 //!    solution and without prior.
 //! 3. In every stage, Levenberg-Marquardt with a prior pulling the axes toward the initial
-//!    model, relaxed step by step (`prior_schedule`, default `1, 1e-2, 0`: a weight of 1 is
-//!    one frame's worth of data per axis). The prior keeps the first iterations, when the
-//!    angles are still those of the nominal hand, from running to a far-away exact
-//!    solution; the last step has no prior, so an exact solution of the data is exact.
-//! 4. When the final RMS nail error is above `accept_rms`, up to `restarts` more runs from
-//!    the inverse-kinematics angles perturbed by `restart_sigma` (rad), keeping the best.
+//!    model, relaxed step by step (`prior_schedule`, default `1, 0.1, 0.01, 0.001, 0.0001,
+//!    0`: a weight of 1 is `m − 1` frames' worth of data per axis, i.e. the whole data set).
+//!    The prior keeps the first iterations, when the angles are still those of the nominal
+//!    hand, from running to a far-away exact solution; the last step has no prior, so an
+//!    exact solution of the data is exact.
+//! 4. While the prior is on, every LM step is followed by *inner iterations*
+//!    (`lm.inner_iterations`, default 10; the last, prior-free run has none):
+//!    each frame's angles re-optimised with the axes held (as Ceres's inner iterations, a
+//!    nonlinear variable projection). Measured: with a strong prior the joint problem crawls
+//!    for hundreds of iterations because a few frames' angle sub-problems are far from
+//!    linear (the wrist flexion nearly parallel to every finger's flexion makes each
+//!    frame's angles ill-conditioned); with inner iterations the same stage converges in
+//!    about 30 iterations.
+//! 5. A joint-range penalty ([`Problem::set_relative_limits`], `range_weight`, default 100
+//!    mm² per rad²) on the absolute angles `c_i + Δθ_ji`, whose frame-1 values `c_i` are
+//!    extra unknowns (shared by all frames, so they join the axes in the reduced system and
+//!    the Gauss-Newton model of the penalty is exact). The nearly planar finger chains have
+//!    exact alternative solutions whose angles spread over more than the joint's range
+//!    (measured on single fingers: PIP spreads of 137 % of the range); the penalty rules
+//!    them out and is zero for any hand moving within its ranges.
+//! 6. When the final RMS nail error is above `accept_rms`, up to `restarts` more runs from
+//!    the inverse-kinematics angles perturbed by `restart_sigma` (rad), keeping the best
+//!    (default 0: measured, restarts from the same local minimum's neighbourhood did not
+//!    reach the subject).
 
 use std::time::Instant;
 
@@ -56,20 +74,33 @@ pub struct SolveOptions {
     pub seed: u64,
     /// Relative eigenvalue below which a direction counts as undetermined.
     pub rank_tolerance: f64,
+    /// Weight (mm² per rad²) of the joint-range penalty on the absolute angles implied by
+    /// the relative ones ([`Problem::set_relative_limits`]); 0: off. It picks, among the
+    /// exact solutions, those that move within the initial model's ranges.
+    #[serde(default)]
+    pub range_weight: f64,
+    /// Slack (rad) added on both sides of every range before the penalty applies.
+    #[serde(default)]
+    pub range_slack: f64,
 }
 
 impl Default for SolveOptions {
     fn default() -> Self {
         Self {
-            lm: LmOptions::default(),
+            lm: LmOptions {
+                inner_iterations: 10,
+                ..LmOptions::default()
+            },
             rot_scale: 50.0,
-            prior_schedule: vec![1.0, 1e-2, 0.0],
+            prior_schedule: vec![1.0, 1e-1, 1e-2, 1e-3, 1e-4, 0.0],
             stages: Vec::new(),
-            restarts: 3,
+            restarts: 0,
             restart_sigma: 0.05,
             accept_rms: 1e-6,
             seed: 1,
             rank_tolerance: 1e-10,
+            range_weight: 1e2,
+            range_slack: 0.0,
         }
     }
 }
@@ -230,9 +261,15 @@ fn attempt(
                 weight: w,
             };
             let rn = run_no;
-            let (s2, sum) = levenberg_marquardt(problem, st, Some(&prior), &opts.lm, &mut |it| {
-                observer(rn, it)
-            })?;
+            // Inner iterations only while the prior holds the axes: without it they hurt
+            // the final convergence (measured: from the truth perturbed by 0.003 rad /
+            // 0.17 mm, plain LM returned 9/9 runs to the truth, with inner iterations 1/9).
+            let lm = LmOptions {
+                inner_iterations: if w > 0.0 { opts.lm.inner_iterations } else { 0 },
+                ..opts.lm.clone()
+            };
+            let (s2, sum) =
+                levenberg_marquardt(problem, st, Some(&prior), &lm, &mut |it| observer(rn, it))?;
             run_no += 1;
             st = s2;
             let stopped = sum.termination == crate::Termination::Stopped;
@@ -265,6 +302,14 @@ pub fn solve(
     opts.validate()?;
     let mut problem = Problem::new(init, task, opts.rot_scale)?;
     check_frames(&problem)?;
+    if opts.range_weight > 0.0 {
+        let (lo, hi) = problem.model.limits();
+        problem.set_relative_limits(Some((
+            lo.iter().map(|l| l - opts.range_slack).collect(),
+            hi.iter().map(|h| h + opts.range_slack).collect(),
+            opts.range_weight,
+        )));
+    }
     let initial = initialise(init, task, opts.rot_scale)?;
     let prior_axes = initial.state.axes.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
@@ -312,8 +357,20 @@ pub fn solve(
     let Some((state, runs, cost)) = best else {
         return Err(Error::Numerical("no attempt was made".into()));
     };
+    // Identifiability is about what the data determine: without the range penalty (and
+    // its offsets).
+    let offsets = state.offsets.clone();
+    problem.set_limits(None);
     let ident = identifiability(&problem, &state, opts.rank_tolerance);
-    let model = fitted_model(&problem, &state, &initial);
+    let mut model = fitted_model(&problem, &state, &initial);
+    if offsets.len() == problem.n_joints() {
+        // The range penalty's frame-1 angles: limits relative to the reference (frame 1).
+        let (lo, hi) = problem.model.limits();
+        for (i, j) in model.joints_mut().enumerate() {
+            j.lower = lo[i] - offsets[i];
+            j.upper = hi[i] - offsets[i];
+        }
+    }
     let mut angles = vec![vec![0.0; problem.n_joints()]];
     angles.extend(state.angles.iter().cloned());
     let rms = rms(&problem, &state);

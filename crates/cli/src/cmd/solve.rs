@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use handsynth_kinematics::{axes_at, io, nominal_hand, Task, Truth};
+use handsynth_synth::noise::{noise_experiment, NoiseOptions, NoiseRun};
 use handsynth_synth::quality::{axis_errors, ParamKind};
 use handsynth_synth::{
     solve, Control, JacobianMode, LinearSolver, SolveOptions, Stage, Termination,
@@ -22,8 +23,14 @@ the joint axes of the initial model (the nominal hand, or --init FILE) to the re
 displacements (design equations, thesis eq. 4.29) by a structured Levenberg-Marquardt: the \
 per-frame joint angles are eliminated by a Schur complement and the reduced system for the axes \
 is solved with faer. Default strategy: inverse-kinematics initialisation (base transform, marker \
-mountings, angles of every frame), then three LM runs with a prior toward the initial model of \
-weight 1, 1e-2 and 0, and up to 3 restarts from perturbed angles when the fit is not exact.\n\n\
+mountings, angles of every frame), then LM runs with a prior toward the initial model relaxed \
+step by step (weights 1, 0.1, 0.01, 0.001, 0.0001, 0; --prior), inner iterations that \
+re-optimise every frame's angles after each step (--inner), a joint-range penalty on the \
+absolute angles the relative ones imply (--range-weight), and, with --restarts N, up to N more \
+runs from perturbed angles when the fit is not exact.\n\n\
+With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
+the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
+levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
 OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
 <finger>FK.txt), summary.json, convergence.csv and convergence.png. Parameters the data does not \
 determine are reported as such, never as measured. Ctrl-C stops and keeps the best so far.",
@@ -68,8 +75,57 @@ pub struct Args {
     #[arg(long, default_value = "schur")]
     pub linear: String,
     /// Restarts when the fit is not exact.
-    #[arg(short = 'r', long = "restarts")]
+    #[arg(long = "restarts")]
     pub restarts: Option<usize>,
+    /// Prior weights toward the initial model, one LM run each, relaxed in this order
+    /// (comma list; default 1,0.1,0.01,0.001,0.0001,0).
+    #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
+    pub prior: Vec<f64>,
+    /// Inner iterations: after every LM step each frame's angles are re-optimised with the
+    /// axes held, by up to this many damped Gauss-Newton steps (0: off; default 10).
+    #[arg(long)]
+    pub inner: Option<usize>,
+    /// Weight of the joint-range penalty on the absolute angles implied by the relative ones
+    /// (mm² per rad²; 0: off; default 100).
+    #[arg(long)]
+    pub range_weight: Option<f64>,
+    /// Slack added at both ends of every joint range before the penalty applies, rad.
+    #[arg(long)]
+    pub range_slack: Option<f64>,
+    /// App. A noise experiment: standard deviation of the axis direction noise added to the
+    /// TRUTH to start from, rad (needs a task with its truth).
+    #[arg(
+        short = 'n',
+        long = "noise-rot",
+        default_value_t = 0.0,
+        value_name = "RAD"
+    )]
+    pub noise_rot: f64,
+    /// App. A: standard deviation of the axis position noise, mm.
+    #[arg(
+        short = 'N',
+        long = "noise-trans",
+        default_value_t = 0.0,
+        value_name = "MM"
+    )]
+    pub noise_trans: f64,
+    /// App. A: standard deviation of the joint angle noise, rad.
+    #[arg(
+        short = 'm',
+        long = "noise-angle",
+        default_value_t = 0.0,
+        value_name = "RAD"
+    )]
+    pub noise_angle: f64,
+    /// App. A: runs per noise level (only with noise).
+    #[arg(short = 'r', long = "repetitions", default_value_t = 10)]
+    pub repetitions: usize,
+    /// App. A: noise levels; level l of L uses the sigmas scaled by l/L.
+    #[arg(long = "noise-levels", default_value_t = 5)]
+    pub noise_levels: usize,
+    /// Seed of the restart perturbations and of the noise experiments.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Characteristic length weighing rotation against position errors, mm.
     #[arg(long, default_value_t = 50.0)]
     pub rot_scale: f64,
@@ -147,6 +203,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(r) = a.restarts {
         opts.restarts = r;
     }
+    if !a.prior.is_empty() {
+        opts.prior_schedule = a.prior.clone();
+    }
+    if let Some(i) = a.inner {
+        opts.lm.inner_iterations = i;
+    }
+    if let Some(w) = a.range_weight {
+        opts.range_weight = w;
+    }
+    if let Some(s) = a.range_slack {
+        opts.range_slack = s;
+    }
+    opts.seed = a.seed;
+    opts.validate()?;
     opts.lm.jacobian = match a.jacobian.as_str() {
         "analytic" => JacobianMode::Analytic,
         "fd" => JacobianMode::FiniteDifference,
@@ -170,6 +240,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let noise = NoiseOptions {
+        rot: a.noise_rot,
+        trans: a.noise_trans,
+        angle: a.noise_angle,
+        repetitions: a.repetitions,
+        levels: a.noise_levels,
+        seed: a.seed,
+    };
+    if noise.any() {
+        return run_noise(&a, &task, &opts, &noise, &stop);
     }
     let start = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
@@ -381,6 +462,181 @@ fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
         curve.iter().map(|c| (c.0, c.1.log10().max(lo))),
         &BLUE,
     ))?;
+    root.present()?;
+    Ok(())
+}
+
+/// App. A: the noise experiment (`--noise-*`), writes `noise.csv`, `noise.png`.
+fn run_noise(
+    a: &Args,
+    task: &Task,
+    opts: &SolveOptions,
+    noise: &NoiseOptions,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    if task.truth.is_none() {
+        bail!(
+            "{}: the noise experiments (--noise-rot/--noise-trans/--noise-angle) start from the \
+truth, and this task has none (write it with `handsynth gen-data`, which embeds the truth)",
+            a.data.display()
+        );
+    }
+    let total = (noise.levels * noise.repetitions) as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    // App. A measures the plain local solver: no inner iterations unless asked for.
+    let mut lm = opts.lm.clone();
+    if a.inner.is_none() {
+        lm.inner_iterations = 0;
+    }
+    let runs = noise_experiment(task, &lm, opts.rot_scale, noise, &mut |_, _, r| {
+        bar.inc(1);
+        bar.set_message(format!(
+            "level {} run {}: {:.2e} rad {:.2e} mm",
+            r.level, r.repetition, r.max_error.0, r.max_error.1
+        ));
+        if stop.load(Ordering::SeqCst) {
+            Control::Stop
+        } else {
+            Control::Continue
+        }
+    })
+    .with_context(|| format!("noise experiment on {}", a.data.display()))?;
+    bar.finish_and_clear();
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
+    let mut csv = String::from(
+        "level,repetition,sigma_rot_rad,sigma_trans_mm,sigma_angle_rad,initial_cost,final_cost,\
+initial_max_dir_err_rad,initial_max_pos_err_mm,max_dir_err_rad,max_pos_err_mm,mean_dir_err_rad,\
+mean_pos_err_mm,iterations,termination,seconds\n",
+    );
+    for r in &runs {
+        let _ = writeln!(
+            csv,
+            "{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{:?},{:.6}",
+            r.level,
+            r.repetition,
+            r.sigmas.0,
+            r.sigmas.1,
+            r.sigmas.2,
+            r.initial_cost,
+            r.final_cost,
+            r.initial_error.0,
+            r.initial_error.1,
+            r.max_error.0,
+            r.max_error.1,
+            r.mean_error.0,
+            r.mean_error.1,
+            r.iterations,
+            r.termination,
+            r.seconds
+        );
+    }
+    super::write_atomic(&a.out.join("noise.csv"), csv.as_bytes())?;
+    if let Err(e) = plot_noise(&a.out.join("noise.png"), &runs, noise.levels) {
+        eprintln!("warning: no noise.png: {e}");
+    }
+    let mut s = String::new();
+    for l in 1..=noise.levels {
+        let at: Vec<&NoiseRun> = runs.iter().filter(|r| r.level == l).collect();
+        if at.is_empty() {
+            continue;
+        }
+        let n = at.len() as f64;
+        let ok = at
+            .iter()
+            .filter(|r| r.max_error.0 < 1e-6 && r.max_error.1 < 1e-6)
+            .count();
+        let _ = writeln!(
+            s,
+            "level {l} (σ {:.3e} rad, {:.3e} mm, {:.3e} rad): back to the truth in {ok}/{}; mean of the largest axis error {:.3e} rad, {:.3e} mm",
+            at[0].sigmas.0,
+            at[0].sigmas.1,
+            at[0].sigmas.2,
+            at.len(),
+            at.iter().map(|r| r.max_error.0).sum::<f64>() / n,
+            at.iter().map(|r| r.max_error.1).sum::<f64>() / n,
+        );
+    }
+    let _ = writeln!(s, "wrote {}", a.out.display());
+    super::write_output(None, &s)
+}
+
+fn plot_noise(path: &Path, runs: &[NoiseRun], levels: usize) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    type Pick = fn(&NoiseRun) -> f64;
+    let mean = |l: usize, f: Pick| {
+        let v: Vec<f64> = runs.iter().filter(|r| r.level == l).map(f).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let series: [(&str, Pick, RGBColor); 4] = [
+        (
+            "start: largest direction error (rad)",
+            |r| r.initial_error.0,
+            RGBColor(150, 150, 255),
+        ),
+        (
+            "start: largest position error (mm)",
+            |r| r.initial_error.1,
+            RGBColor(255, 150, 150),
+        ),
+        (
+            "end: largest direction error (rad)",
+            |r| r.max_error.0,
+            BLUE,
+        ),
+        ("end: largest position error (mm)", |r| r.max_error.1, RED),
+    ];
+    let pts: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .map(|(_, f, _)| {
+            (1..=levels)
+                .filter_map(|l| mean(l, *f).map(|m| (l as f64, m.max(1e-16).log10())))
+                .collect()
+        })
+        .collect();
+    let lo = pts
+        .iter()
+        .flatten()
+        .map(|p| p.1)
+        .fold(f64::INFINITY, f64::min);
+    let hi = pts
+        .iter()
+        .flatten()
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (-17.0, 1.0)
+    };
+    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Noise around the solution (thesis App. A)",
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.5..(levels as f64 + 0.5), lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("noise level (sigmas × level / levels)")
+        .y_desc("log10 mean of the largest axis error")
+        .draw()?;
+    for ((name, _, c), p) in series.iter().zip(&pts) {
+        let c = *c;
+        chart
+            .draw_series(LineSeries::new(p.iter().copied(), c))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE)
+        .border_style(BLACK)
+        .draw()?;
     root.present()?;
     Ok(())
 }

@@ -149,7 +149,11 @@ impl<'a> MechanismGa<'a> {
         let angles = (0..f)
             .map(|j| (0..r).map(|i| x[base + i * f + j]).collect())
             .collect();
-        State { axes, angles }
+        State {
+            axes,
+            angles,
+            offsets: Vec::new(),
+        }
     }
 
     fn random_state(&self, rng: &mut ChaCha8Rng) -> State {
@@ -183,7 +187,11 @@ impl<'a> MechanismGa<'a> {
                     .collect()
             })
             .collect();
-        State { axes, angles }
+        State {
+            axes,
+            angles,
+            offsets: Vec::new(),
+        }
     }
 }
 
