@@ -128,7 +128,7 @@ fn solving_the_thesis_fixture_writes_axes() {
     let out = dir.path().join("fit");
     // No restarts (`-r 0`): one staged LM run, to keep the suite short; the restarts only
     // repeat it from perturbed angles.
-    ok(&["solve", arg(&data), "-o", arg(&out), "-r", "0"]);
+    ok(&["solve", arg(&data), "-o", arg(&out), "--restarts", "0"]);
     let axes = std::fs::read_to_string(out.join("axes.txt")).expect("axes.txt written");
     let lines: Vec<&str> = axes.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 26, "one axis per joint");
