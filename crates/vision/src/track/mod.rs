@@ -4,7 +4,9 @@
 //! matching cost; only regions of interest around the predictions are searched while every
 //! marker is tracked, the whole frame when one is lost (re-detection with a growing gate);
 //! fingers labelled from the first frame's layout ([`label_by_layout`]) or a labelling file
-//! ([`FingerLabels`]); the previous pose chooses between the two planar pose minima.
+//! ([`FingerLabels`]); the two planar pose minima are followed as two branches through the
+//! frames and the one with the lower accumulated reprojection error is reported
+//! ([`BRANCH_DECAY`], [`BRANCH_MERGE_RAD`]).
 //!
 //! # Labelling file
 //!
@@ -68,7 +70,8 @@ impl Finger {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Quality {
-    /// Low reprojection error, one clear pose minimum (or one chosen by the prior).
+    /// Low reprojection error, one clear pose minimum (or one chosen by the sequence's
+    /// evidence).
     Good,
     /// Both pose minima explain the corners and no prior was available.
     Ambiguous,
@@ -89,7 +92,8 @@ pub struct MarkerObservation {
     pub reprojection_px: f64,
     /// [`crate::pnp::PoseEstimate::ambiguity`].
     pub ambiguity: f64,
-    /// True when the previous frame's pose overruled the lower-error minimum.
+    /// True when the sequence's evidence (see the tracker's branch choice, [`BRANCH_DECAY`])
+    /// chose the minimum with the higher error in this frame.
     pub chosen_by_prior: bool,
     /// Quality flag.
     pub quality: Quality,
@@ -133,6 +137,12 @@ pub const DESCRIPTOR_WEIGHT: f64 = 0.5;
 pub const SHAPE_GATE_SIDES: f64 = 0.35;
 /// Weight of that outline difference (in sides) in the matching cost.
 pub const SHAPE_WEIGHT: f64 = 1.0;
+/// Per-frame decay of each planar pose branch's summed squared reprojection error
+/// (the tracker's choice between the two minima): evidence of about the last 20 frames.
+pub const BRANCH_DECAY: f64 = 0.95;
+/// Below this angle between the two planar minima they count as one (the marker faces the
+/// camera) and the branch evidence restarts, rad.
+pub const BRANCH_MERGE_RAD: f64 = 0.15;
 /// Descriptor ring radius as a fraction of the marker side.
 pub const DESCRIPTOR_RADIUS_SIDES: f64 = 0.25;
 /// Largest descriptor ring radius, px (bounds the cost of each descriptor).
@@ -295,8 +305,9 @@ struct Track {
     /// marker was seen in both frames.
     previous_corners: Option<[Point2<f64>; 4]>,
     rotation: Option<Matrix3<f64>>,
-    /// The rotation one frame before `rotation` (for constant-angular-velocity prediction).
-    previous_rotation: Option<Matrix3<f64>>,
+    /// The two planar pose branches followed through the frames: each minimum's last
+    /// rotation and its decayed sum of squared reprojection errors (px²).
+    branches: Option<[(Matrix3<f64>, f64); 2]>,
     side: f64,
     lost: usize,
     descriptors: Option<Vec<Descriptor>>,
@@ -315,6 +326,68 @@ impl Track {
     fn centre(c: &[Point2<f64>; 4]) -> Point2<f64> {
         Point2::from(c.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 4.0)
     }
+    /// Chooses between the two planar pose minima (thesis §3.5.5) by evidence accumulated
+    /// over the sequence: each frame's two minima continue the two branches whose normals
+    /// they are nearest, each branch sums its squared reprojection errors (decayed by
+    /// [`BRANCH_DECAY`] per frame), and the branch with the lower sum gives the pose. One
+    /// frame's lower error does not decide alone (under noise it is the wrong minimum in a
+    /// sizeable fraction of frames), nor does the first frame's choice persist (following
+    /// the minimum nearest the previous pose would hold a wrong start for ever). Returns the
+    /// candidate and whether it is not the frame's lower-error one.
+    fn choose_minimum(
+        &mut self,
+        est: &crate::pnp::PoseEstimate,
+    ) -> (crate::pnp::PoseCandidate, bool) {
+        let Some(alt) = est.alternative else {
+            self.branches = None;
+            return (est.best, false);
+        };
+        let cands = [est.best, alt];
+        let e2 = |c: &crate::pnp::PoseCandidate| c.reprojection_px * c.reprojection_px;
+        let fresh = [
+            (cands[0].rotation, e2(&cands[0])),
+            (cands[1].rotation, e2(&cands[1])),
+        ];
+        // Where the two minima (nearly) coincide — the marker passing through facing the
+        // camera — continuity cannot tell which continues which: start the evidence afresh.
+        let merged = est.alternative_angle() < BRANCH_MERGE_RAD;
+        let branches = match self.branches.filter(|_| !merged) {
+            None => [
+                (cands[0].rotation, e2(&cands[0])),
+                (cands[1].rotation, e2(&cands[1])),
+            ],
+            Some(b) => {
+                // The minima differ by a reflection of the normal about the line of sight;
+                // pair by the normals (the in-plane angle is as noisy in both).
+                let angle = |a: &Matrix3<f64>, c: &Matrix3<f64>| {
+                    a.column(2).dot(&c.column(2)).clamp(-1.0, 1.0).acos()
+                };
+                let straight =
+                    angle(&b[0].0, &cands[0].rotation) + angle(&b[1].0, &cands[1].rotation);
+                let crossed =
+                    angle(&b[0].0, &cands[1].rotation) + angle(&b[1].0, &cands[0].rotation);
+                let (c0, c1) = if straight <= crossed { (0, 1) } else { (1, 0) };
+                if (straight - crossed).abs() < 0.5 * est.alternative_angle() {
+                    fresh
+                } else {
+                    [
+                        (cands[c0].rotation, BRANCH_DECAY * b[0].1 + e2(&cands[c0])),
+                        (cands[c1].rotation, BRANCH_DECAY * b[1].1 + e2(&cands[c1])),
+                    ]
+                }
+            }
+        };
+        self.branches = Some(branches);
+        let k = usize::from(branches[1].1 < branches[0].1);
+        // The candidate on the chosen branch.
+        let chosen = if cands[0].rotation == branches[k].0 {
+            cands[0]
+        } else {
+            cands[1]
+        };
+        (chosen, chosen.rotation != est.best.rotation)
+    }
+
     fn gate(&self) -> f64 {
         if self.lost == 0 {
             (GATE_SIDES * self.side).max(GATE_MIN_PX)
@@ -535,7 +608,7 @@ impl Tracker {
                 corners: q.corners_px,
                 previous_corners: None,
                 rotation: None,
-                previous_rotation: None,
+                branches: None,
                 side: q.mean_side(),
                 lost: 0,
                 descriptors: self.descriptors(img, &q.corners_px, q.mean_side()),
@@ -692,18 +765,7 @@ impl Tracker {
                 continue;
             };
             let t = &mut self.tracks[ti];
-            // Prior: the last rotation, advanced by the last inter-frame rotation when the
-            // marker was seen in both previous frames (constant angular velocity).
-            let prior = match (t.rotation, t.previous_rotation, t.lost) {
-                (Some(r1), Some(r0), 0) => {
-                    crate::pnp::nearest_rotation(&(r1 * r0.transpose() * r1))
-                }
-                (r, _, _) => r,
-            };
-            let (cand, by_prior) = match &prior {
-                Some(prior) => est.choose_with_prior(prior),
-                None => (est.best, false),
-            };
+            let (cand, by_prior) = t.choose_minimum(&est);
             let quality = if cand.reprojection_px > self.opts.max_reprojection_px {
                 Quality::HighError
             } else if est.is_ambiguous() && t.rotation.is_none() {
@@ -714,7 +776,6 @@ impl Tracker {
             t.previous_corners = (t.lost == 0 && t.rotation.is_some()).then_some(t.corners);
             t.corners = q.corners_px;
             t.side = q.mean_side();
-            t.previous_rotation = if t.lost == 0 { t.rotation } else { None };
             t.lost = 0;
             t.rotation = Some(cand.rotation);
             // Descriptors refreshed from this frame (computed during matching).
