@@ -181,6 +181,12 @@ class Design:
                     a[row, cols] = 1
         return a
 
+    def groups(self) -> int:
+        """Evaluations per sparse finite-difference Jacobian (scipy's column groups)."""
+        from scipy.optimize._numdiff import group_columns
+
+        return int(group_columns(self.sparsity().tocsc()).max()) + 1
+
     def errors(self, x: np.ndarray, truth: dict) -> tuple[float, float]:
         s, p = self.axes(x)
         ts, tp = np.array(truth["dirs"]), np.array(truth["points"])
@@ -227,7 +233,19 @@ def run_scipy(design: Design, method: str, cap: float, max_iter: int) -> dict:
         x, cost = best["x"], best["cost"]
         status = "capped"
     el = time.perf_counter() - t0
-    return {"seconds": el, "x": x, "cost": cost, "status": status, "nfev": best["nfev"]}
+    # Iterations, estimated from the evaluations: each iteration is one finite-difference
+    # Jacobian (n evaluations for lmdif, one per column group for the sparse trf) plus at
+    # least one trial step.
+    per_jac = design.n if method == "lm" else design.groups()
+    iters = max(1.0, best["nfev"] / (per_jac + 1))
+    return {
+        "seconds": el,
+        "x": x,
+        "cost": cost,
+        "status": status,
+        "nfev": best["nfev"],
+        "iterations": iters,
+    }
 
 
 def main() -> int:
@@ -247,7 +265,12 @@ def main() -> int:
         key = (inst["problem"], inst["m"], inst["start"])
         ours = inst["ours"]
         rows.setdefault(key + ("ours",), []).append(
-            {"seconds": ours["seconds"], "recovered": ours["recovered"], "status": ours["termination"]}
+            {
+                "seconds": ours["seconds"],
+                "recovered": ours["recovered"],
+                "status": ours["termination"],
+                "per_iter": ours["seconds"] / max(1, ours["iterations"]),
+            }
         )
         d = Design(inst, inst["init"])
         # Check the residual against the truth (zero) and our start cost.
@@ -259,11 +282,16 @@ def main() -> int:
             ed, ep = d.errors(r["x"], inst["truth"])
             rec = ed < 1e-6 and ep < 1e-6
             rows.setdefault(key + (sv,), []).append(
-                {"seconds": r["seconds"], "recovered": rec, "status": r["status"]}
+                {
+                    "seconds": r["seconds"],
+                    "recovered": rec,
+                    "status": r["status"],
+                    "per_iter": r["seconds"] / r["iterations"],
+                }
             )
             print(
                 f"{inst['name']:45s} {sv:4s} {r['status']:9s} nfev {r['nfev']:7d} cost {r['cost']:.2e} "
-                f"dir {ed:.2e} pos {ep:.2e} rec {rec!s:5s} {r['seconds']:8.2f} s "
+                f"dir {ed:.2e} pos {ep:.2e} rec {rec!s:5s} {r['seconds']:8.2f} s, ~{r['iterations']:.0f} it "
                 f"(ours {ours['seconds']:.4f} s, rec {ours['recovered']})",
                 flush=True,
             )
@@ -273,11 +301,13 @@ def main() -> int:
         "trf": "scipy `trf` + jac_sparsity (grouped FD, LSMR)",
     }
     lines = [
-        "| solver | problem | m | start | recovered / total | median time (s) | time ratio vs ours | runs capped |",
-        "|---|---|---|---|---|---|---|---|",
+        "| solver | problem | m | start | recovered / total | median time (s) | time ratio vs ours "
+        "| runs capped | median s / iteration | per-iteration ratio vs ours |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key in sorted({k[:3] for k in rows}, key=lambda k: (k[0], k[1], k[2] != "perturbed")):
         ours_t = statistics.median(x["seconds"] for x in rows[key + ("ours",)])
+        ours_it = statistics.median(x["per_iter"] for x in rows[key + ("ours",)])
         for sv in ["ours"] + solvers:
             rs = rows.get(key + (sv,), [])
             if not rs:
@@ -286,9 +316,11 @@ def main() -> int:
             capped = sum(x["status"] == "capped" for x in rs)
             lb = ">= " if capped > len(rs) / 2 else ""
             ratio = "1" if sv == "ours" else f"{lb}{med / ours_t:.0f}"
+            pit = statistics.median(x["per_iter"] for x in rs)
             lines.append(
                 f"| {names[sv]} | {key[0]} | {key[1]} | {key[2]} | "
-                f"{sum(x['recovered'] for x in rs)} / {len(rs)} | {lb}{med:.3g} | {ratio} | {capped} |"
+                f"{sum(x['recovered'] for x in rs)} / {len(rs)} | {lb}{med:.3g} | {ratio} | {capped} | "
+                f"{pit:.3g} | {pit / ours_it:.0f} |"
             )
     table = "\n".join(lines)
     print(table)
