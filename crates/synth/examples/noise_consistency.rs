@@ -1,0 +1,106 @@
+//! Issue 3, must-show 2: with pose noise, are the actual axis errors consistent with the
+//! predicted standard deviations (inverse of `JᵀJ` times the residual variance)?
+//!
+//! `cargo run --release -p handsynth-synth --example noise_consistency -- [M] [SUBJECTS]
+//! [SIGMA_MM] [SIGMA_DEG]`
+//!
+//! For each random generic subject: a noise-free task of `M` frames, then every nail pose
+//! moved in its own frame by a rotation vector and a translation whose components are
+//! `N(0, SIGMA_DEG)` and `N(0, SIGMA_MM)`; LM (no prior, no range penalty, `ℓ = σ_t / σ_r`)
+//! started AT THE TRUTH, so that what is measured is the statistics of the least-squares
+//! minimum, not the basin (recovery from the nominal hand is measured by the `recovery`
+//! example). Prints the RMS over all axes and subjects of the actual direction and position
+//! errors and of the predicted standard deviations, and their ratio.
+#![allow(clippy::unwrap_used)] // examples may panic on a broken invariant
+#[path = "../tests/support/mod.rs"]
+mod support;
+
+use handsynth_dualquat::nalgebra::{UnitQuaternion, Vector3};
+use handsynth_dualquat::DualQuat;
+use handsynth_kinematics::nominal_hand;
+use handsynth_synth::init::state_from_model;
+use handsynth_synth::quality::{axis_errors, identifiability};
+use handsynth_synth::{levenberg_marquardt, Control, LmOptions, Problem};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let m: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(50);
+    let n: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let st_mm: f64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(0.2);
+    let sr_deg: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.2);
+    let sr = sr_deg.to_radians();
+    let ell = st_mm / sr;
+    let (mut ed, mut sd, mut ep, mut sp) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut failed = 0;
+    for s in 0..n {
+        let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
+        let q = support::angles(&subj, m, 2000 + s);
+        let mut task = support::task(&subj, &q);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5000 + s);
+        let nr = Normal::new(0.0, sr).unwrap();
+        let nt = Normal::new(0.0, st_mm).unwrap();
+        for b in &mut task.poses {
+            for p in b.iter_mut().flatten() {
+                let w = Vector3::new(nr.sample(&mut rng), nr.sample(&mut rng), nr.sample(&mut rng));
+                let t = Vector3::new(nt.sample(&mut rng), nt.sample(&mut rng), nt.sample(&mut rng));
+                *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+            }
+        }
+        let problem = Problem::new(&nominal_hand(), &task, ell).unwrap();
+        let truth = state_from_model(&subj, &DualQuat::identity(), &q);
+        let opts = LmOptions {
+            max_iterations: 3000,
+            ..LmOptions::default()
+        };
+        let (st, sum) =
+            levenberg_marquardt(&problem, truth.clone(), None, &opts, &mut |_| Control::Continue)
+                .unwrap();
+        let id = identifiability(&problem, &st, 1e-10);
+        let names = problem.model.qualified_joint_names();
+        let errs = axis_errors(
+            &names,
+            &st.lines(),
+            &st.axes.iter().map(|a| a.point).collect::<Vec<_>>(),
+            &truth.lines(),
+        );
+        let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
+        for (e, s) in errs.iter().zip(&id.std_devs) {
+            if let (Some(x), Some(y)) = (s.direction, s.position) {
+                ed.push(e.direction);
+                sd.push(x);
+                ep.push(e.position);
+                sp.push(y);
+                a += e.direction * e.direction;
+                b += x * x;
+                c += e.position * e.position;
+                d += y * y;
+            }
+        }
+        if !sum.termination.converged() {
+            failed += 1;
+        }
+        println!(
+            "subject {s}: {:?} after {} its, rank {}/{}, RMS dir err/sd {:.2}, pos err/sd {:.2}",
+            sum.termination,
+            sum.iterations,
+            id.rank,
+            id.parameters,
+            (a / b).sqrt(),
+            (c / d).sqrt()
+        );
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    println!(
+        "m = {m}, {n} subjects, noise {st_mm} mm / {sr_deg} deg, ℓ = {ell:.1} mm/rad ({failed} runs not converged): \
+RMS direction error {:.3e} rad vs RMS predicted sd {:.3e} rad: ratio {:.2}; \
+RMS position error {:.3e} mm vs {:.3e} mm: ratio {:.2}",
+        rms(&ed),
+        rms(&sd),
+        rms(&ed) / rms(&sd),
+        rms(&ep),
+        rms(&sp),
+        rms(&ep) / rms(&sp)
+    );
+}
