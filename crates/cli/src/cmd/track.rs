@@ -40,7 +40,8 @@ in the first frame showing them, any subset of thumb, index, middle, third, four
 named fingers are tracked). Identities are kept by constant-velocity prediction of each corner \
 and a minimum-cost (Hungarian) assignment with DAISY-style corner descriptors; a marker lost \
 for some frames is searched for in a growing window. When \
-both planar pose minima fit the corners, the one nearer the previous frame's pose is kept.\n\n\
+both planar pose minima fit the corners, each is followed through the frames as a branch and \
+the branch with the lower accumulated reprojection error gives the pose.\n\n\
 Every observation gets a quality flag (good, ambiguous, high_error); only good ones become \
 poses in the task, the others are null (kept with --keep-flagged). --observations writes \
 every observation with its flag, errors and corners as JSON. --select N keeps at most N \
