@@ -258,7 +258,7 @@ def main() -> int:
     args = ap.parse_args()
     doc = json.load(open(args.problems))
     insts = doc["instances"]
-    solvers = args.solvers.split(",")
+    solvers = [x for x in args.solvers.split(",") if x]
     print(f"numpy {np.__version__}, scipy {scipy.__version__}; {len(insts)} instances", flush=True)
     rows: dict[tuple, list] = {}
     for inst in insts:
@@ -277,6 +277,10 @@ def main() -> int:
         dt = Design(inst, inst["truth"])
         rt = dt.residual(dt.x0)
         assert float(rt @ rt) < 1e-18, f"truth residual {float(rt @ rt)}"
+        if "init_cost" in inst:  # the same cost as ours at the start (0.5 sum r^2)
+            r0 = d.residual(d.x0)
+            c0 = 0.5 * float(r0 @ r0)
+            assert abs(c0 - inst["init_cost"]) <= 1e-9 * max(1.0, c0), (c0, inst["init_cost"])
         for sv in solvers:
             r = run_scipy(d, sv, args.cap, args.max_iter)
             ed, ep = d.errors(r["x"], inst["truth"])

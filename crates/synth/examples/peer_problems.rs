@@ -179,6 +179,7 @@ fn main() {
                         "init": state_json(&init),
                         "truth": state_json(&truth),
                         "init_errors": {"max_dir": ed0, "max_pos": ep0},
+                        "init_cost": problem.cost(&init, None),
                         "ours": {
                             "solver": "ours (LM, analytic, Schur)",
                             "seconds": times[1],
