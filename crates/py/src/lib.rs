@@ -4,7 +4,8 @@
 //! # Layout (maturin "mixed" project)
 //! * `src/` — this crate, a `cdylib` named `_native`, one file per wrapped part: `dq.rs`
 //!   (handsynth-dualquat), `kin.rs`, `task.rs`, `files.rs` (handsynth-kinematics), `synth.rs`
-//!   (LM `solve` and `dims` of handsynth-synth), `ga.rs` (its hybrid GA, `solve_ga`),
+//!   (LM `solve` and `dims` of handsynth-synth), `noise.rs` (its App. A noise experiments),
+//!   `ga.rs` (its hybrid GA, `solve_ga`),
 //!   `vision.rs` (handsynth-vision); plus `arrays.rs` (numpy conversions with shape checks),
 //!   `choice.rs` (string-valued options: one table per enum) and `error.rs` (the one error
 //!   mapping).
@@ -26,6 +27,7 @@
 //!   (`Python::detach`, pyo3's name since 0.26 for `allow_threads`). `solve` re-attaches once
 //!   per LM iteration to call the progress callback and `Python::check_signals`: a
 //!   KeyboardInterrupt stops the solver, which returns its best state (`interrupted = True`).
+//!   `noise_experiment` does the same once per run (the library observes whole runs).
 //!   `solve_ga` runs the GA on a worker thread (inside a rayon pool of `threads`); the
 //!   worker attaches once per generation for the progress callback, and the calling thread,
 //!   detached, attaches every 20 ms for `Python::check_signals` (Python runs signal handlers
@@ -69,6 +71,7 @@ mod error;
 mod files;
 mod ga;
 mod kin;
+mod noise;
 mod synth;
 mod task;
 mod vision;
@@ -111,6 +114,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(synth::solve_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(synth::dims, m)?)?;
     m.add_function(wrap_pyfunction!(synth::tree_dims, m)?)?;
+    m.add_function(wrap_pyfunction!(noise::noise_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(noise::noise_defaults, m)?)?;
     m.add_class::<ga::PyGaResult>()?;
     m.add_class::<ga::PyGaSolution>()?;
     m.add_function(wrap_pyfunction!(ga::solve_ga, m)?)?;

@@ -34,7 +34,7 @@ const LINEAR: Choices<LinearSolver> = Choices {
 };
 
 /// The ``termination`` of a run (output only).
-const TERMINATION: Choices<Termination> = Choices {
+pub const TERMINATION: Choices<Termination> = Choices {
     arg: "termination",
     table: &[
         ("small_cost", Termination::SmallCost),
@@ -57,6 +57,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("linear", LINEAR.name(o.lm.linear))?;
     d.set_item("initial_lambda", o.lm.initial_lambda)?;
     d.set_item("cost_floor", o.lm.cost_floor)?;
+    d.set_item("inner_iterations", o.lm.inner_iterations)?;
     d.set_item("rot_scale", o.rot_scale)?;
     d.set_item("prior_schedule", o.prior_schedule.clone())?;
     d.set_item(
@@ -71,6 +72,8 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("accept_rms", o.accept_rms)?;
     d.set_item("seed", o.seed)?;
     d.set_item("rank_tolerance", o.rank_tolerance)?;
+    d.set_item("range_weight", o.range_weight)?;
+    d.set_item("range_slack", o.range_slack)?;
     Ok(d)
 }
 
@@ -331,6 +334,10 @@ fn progress_dict<'py>(
 ///     Initial LM damping, relative to the diagonal.
 /// cost_floor : float
 ///     Stop when the cost ``½ Σ r²`` falls below this.
+/// inner_iterations : int
+///     After every LM step, re-optimise each frame's angles with the axes held, by up to
+///     this many damped Gauss-Newton iterations per frame (a nonlinear variable projection,
+///     as Ceres's inner iterations); 0: off.
 /// rot_scale : float
 ///     ``ℓ``, mm per rad, weighing rotation against position errors.
 /// prior_schedule : sequence of float
@@ -347,6 +354,13 @@ fn progress_dict<'py>(
 ///     Seed of the restart perturbations.
 /// rank_tolerance : float
 ///     Relative eigenvalue under which an axis parameter counts as undetermined.
+/// range_weight : float
+///     Weight (mm² per rad²) of the joint-range penalty on the absolute angles (the
+///     frame-1 angles are unknowns): among the exact solutions it picks those that move
+///     within the initial model's joint ranges; 0: off. Finite and non-negative.
+/// range_slack : float
+///     Slack (rad) added on both sides of every joint range before the penalty applies.
+///     Finite and non-negative.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -360,9 +374,10 @@ fn progress_dict<'py>(
 #[pyfunction]
 #[pyo3(signature = (
     task, model, *, tolerance = None, max_iterations = None, jacobian = None, linear = None,
-    initial_lambda = None, cost_floor = None, rot_scale = None, prior_schedule = None,
-    stages = None, restarts = None, restart_sigma = None, accept_rms = None, seed = None,
-    rank_tolerance = None, progress = None
+    initial_lambda = None, cost_floor = None, inner_iterations = None, rot_scale = None,
+    prior_schedule = None, stages = None, restarts = None, restart_sigma = None,
+    accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
+    range_slack = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -375,6 +390,7 @@ pub fn solve(
     linear: Option<&str>,
     initial_lambda: Option<f64>,
     cost_floor: Option<f64>,
+    inner_iterations: Option<usize>,
     rot_scale: Option<f64>,
     prior_schedule: Option<Vec<f64>>,
     stages: Option<Vec<Vec<String>>>,
@@ -383,6 +399,8 @@ pub fn solve(
     accept_rms: Option<f64>,
     seed: Option<u64>,
     rank_tolerance: Option<f64>,
+    range_weight: Option<f64>,
+    range_slack: Option<f64>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -403,6 +421,9 @@ pub fn solve(
     }
     if let Some(v) = cost_floor {
         o.lm.cost_floor = v;
+    }
+    if let Some(v) = inner_iterations {
+        o.lm.inner_iterations = v;
     }
     if let Some(v) = rot_scale {
         o.rot_scale = v;
@@ -431,7 +452,14 @@ pub fn solve(
     if let Some(v) = rank_tolerance {
         o.rank_tolerance = v;
     }
+    if let Some(v) = range_weight {
+        o.range_weight = v;
+    }
+    if let Some(v) = range_slack {
+        o.range_slack = v;
+    }
     o.validate()?;
+    check_range(&o)?;
 
     let task = &task.0;
     let init = &model.0;
@@ -477,6 +505,23 @@ pub fn solve(
         sol: result?,
         interrupted,
     })
+}
+
+/// The range penalty's numbers, which `SolveOptions::validate` of handsynth-synth does not
+/// check (it reads a negative or NaN weight as "off" and a negative slack narrows the ranges
+/// past each other): refused here so a typo is not silently a different solve.
+fn check_range(o: &SolveOptions) -> Result<()> {
+    for (name, v) in [
+        ("range_weight", o.range_weight),
+        ("range_slack", o.range_slack),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            return Err(Error::value(format!(
+                "{name} must be finite and non-negative, got {v}"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// System dimensions of the design equations (thesis §5.2, eqs. 5.1-5.5, Table 5.2).

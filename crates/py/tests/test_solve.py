@@ -62,9 +62,9 @@ def test_solution_is_consistent_with_the_data(synthetic):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="handsynth-synth at 38a08e1 does not recover generic subjects from the nominal hand "
-    "(Python: rms 2.5e-2 mm, axis errors up to 1.5 rad; even from the true model its "
-    "initialisation starts at 6.3 mm RMS). Remove this marker when it does.",
+    reason="handsynth-synth at 5da7bf6 (range penalty, inner iterations) does not recover generic "
+    "subjects from the nominal hand (issue 3; Python: rms 1.1e-2 mm, axis direction errors up to "
+    "0.44 rad, from an initialisation at 1.2 mm RMS). Remove this marker when it does.",
 )
 def test_solve_recovers_a_generic_subject(synthetic):
     truth, q, task = synthetic
@@ -166,3 +166,30 @@ def test_dims_reproduce_table_5_2():
     assert hs.tree_dims(3, [4]).min_frames is None  # 6 b <= r: never determined
     assert hs.dims(hs.nominal_hand(), frames=40).frames == 40
     assert "min_frames=Some(27)" not in repr(d) and "min_frames=27" in repr(d)
+
+
+def test_range_penalty_and_inner_iterations_change_the_solve(synthetic):
+    """The three options reach the library: switching the range penalty and the inner
+    iterations off gives another path; inner iterations can only lower the starting cost."""
+    _, _, task = synthetic
+    hand = hs.nominal_hand()
+    kw = dict(max_iterations=3, prior_schedule=[1e-2, 0.0])
+    default = hs.solve(task, hand, **kw)
+    plain = hs.solve(task, hand, range_weight=0.0, inner_iterations=0, **kw)
+    inner = hs.solve(task, hand, range_weight=0.0, inner_iterations=10, **kw)
+    path = lambda s: [list(r["costs"]) for r in s.runs]
+    assert path(default) != path(plain) != path(inner)
+    assert inner.runs[0]["initial_cost"] <= plain.runs[0]["initial_cost"]
+    assert hs.solve_defaults()["range_weight"] > 0 and hs.solve_defaults()["inner_iterations"] > 0
+
+
+def test_range_and_inner_options_are_checked(synthetic):
+    _, _, task = synthetic
+    hand = hs.nominal_hand()
+    for name, bad in [("range_weight", -1.0), ("range_weight", float("nan")), ("range_slack", -0.1)]:
+        with pytest.raises(ValueError, match=f"{name} must be finite and non-negative"):
+            hs.solve(task, hand, **{name: bad})
+    with pytest.raises(hs.HandsynthError, match="the iteration limit must be at least 1"):
+        hs.solve(task, hand, max_iterations=0, inner_iterations=0)
+    with pytest.raises(OverflowError):
+        hs.solve(task, hand, inner_iterations=-1)

@@ -16,7 +16,8 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
   (its ``task`` goes to :func:`solve`).
 * Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; :func:`solve_ga`
   (the hybrid genetic algorithm) -> :class:`GaResult` with :class:`GaSolution` s; system
-  dimensions :func:`dims`, :func:`tree_dims` -> :class:`Dims`.
+  dimensions :func:`dims`, :func:`tree_dims` -> :class:`Dims`; the noise experiments of
+  thesis App. A (LM started from the perturbed truth): :func:`noise_experiment`.
 
 Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
 ``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
@@ -78,6 +79,8 @@ __all__ = [
     "generate_task",
     "load_model",
     "load_task",
+    "noise_defaults",
+    "noise_experiment",
     "nominal_hand",
     "pose_distance",
     "product_of_exponentials",
@@ -246,6 +249,7 @@ def solve(
     linear: str = _LM["linear"],
     initial_lambda: float = _LM["initial_lambda"],
     cost_floor: float = _LM["cost_floor"],
+    inner_iterations: int = _LM["inner_iterations"],
     rot_scale: float = _LM["rot_scale"],
     prior_schedule: Sequence[float] = tuple(_LM["prior_schedule"]),
     stages: Optional[Sequence[Sequence[str]]] = None,
@@ -254,6 +258,8 @@ def solve(
     accept_rms: float = _LM["accept_rms"],
     seed: int = _LM["seed"],
     rank_tolerance: float = _LM["rank_tolerance"],
+    range_weight: float = _LM["range_weight"],
+    range_slack: float = _LM["range_slack"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -265,6 +271,7 @@ def solve(
         linear=linear,
         initial_lambda=initial_lambda,
         cost_floor=cost_floor,
+        inner_iterations=inner_iterations,
         rot_scale=rot_scale,
         prior_schedule=list(prior_schedule),
         stages=None if stages is None else [list(s) for s in stages],
@@ -273,12 +280,56 @@ def solve(
         accept_rms=accept_rms,
         seed=seed,
         rank_tolerance=rank_tolerance,
+        range_weight=range_weight,
+        range_slack=range_slack,
         progress=progress,
     )
 
 
 def solve_defaults() -> Dict[str, Any]:
     return _native.solve_defaults()
+
+
+_NOISE: Dict[str, Any] = _native.noise_defaults()
+
+#: A progress callback of :func:`noise_experiment`: receives one dict per finished run,
+#: returns True to stop.
+NoiseProgressCallback = Callable[[Dict[str, Any]], Optional[bool]]
+
+
+def noise_experiment(
+    task: Task,
+    *,
+    rot: float = _NOISE["rot"],
+    trans: float = _NOISE["trans"],
+    angle: float = _NOISE["angle"],
+    repetitions: int = _NOISE["repetitions"],
+    levels: int = _NOISE["levels"],
+    seed: int = _NOISE["seed"],
+    rot_scale: float = _NOISE["rot_scale"],
+    tolerance: float = _NOISE["tolerance"],
+    max_iterations: int = _NOISE["max_iterations"],
+    inner_iterations: int = _NOISE["inner_iterations"],
+    progress: Optional[NoiseProgressCallback] = None,
+) -> Dict[str, Any]:
+    return _native.noise_experiment(
+        task,
+        rot=rot,
+        trans=trans,
+        angle=angle,
+        repetitions=repetitions,
+        levels=levels,
+        seed=seed,
+        rot_scale=rot_scale,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        inner_iterations=inner_iterations,
+        progress=progress,
+    )
+
+
+def noise_defaults() -> Dict[str, Any]:
+    return _native.noise_defaults()
 
 
 #: A progress callback of :func:`solve_ga`: receives one dict per generation, returns True

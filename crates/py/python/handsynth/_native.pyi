@@ -22,6 +22,8 @@ from handsynth import (
     generate_task as generate_task,
     load_model as load_model,
     load_task as load_task,
+    noise_defaults as noise_defaults,
+    noise_experiment as noise_experiment,
     nominal_hand as nominal_hand,
     pose_distance as pose_distance,
     product_of_exponentials as product_of_exponentials,
