@@ -64,3 +64,12 @@ def test_the_probe_sees_a_held_gil():
     seconds, share = python_activity_during(lambda: sorted(data))
     assert seconds > 0.1, f"sort too short ({seconds:.3f} s) to tell"
     assert share < 0.2, f"{share:.0%}"
+
+
+def test_noise_experiment_releases_the_gil(synthetic):
+    _, _, task = synthetic
+    seconds, share = python_activity_during(
+        lambda: hs.noise_experiment(task, rot=0.003, trans=0.1, repetitions=3, levels=1, max_iterations=20)
+    )
+    assert seconds > 0.2, f"noise_experiment too short ({seconds:.3f} s) to tell"
+    assert share > 0.3, f"another thread ran in only {share:.0%} of {seconds:.2f} s"

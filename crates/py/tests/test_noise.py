@@ -1,6 +1,8 @@
 """The noise experiments of thesis App. A from Python."""
 
 import inspect
+import signal
+import threading
 
 import numpy as np
 import pytest
@@ -78,6 +80,21 @@ def test_keyboard_interrupt_from_the_callback_returns_the_runs_done(two_fingers)
 
     out = hs.noise_experiment(two_fingers, rot=0.003, repetitions=3, max_iterations=2, progress=interrupt)
     assert out["stopped"] and out["interrupted"] and len(out["level"]) == 1
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs pthread_kill")
+def test_ctrl_c_stops_after_the_current_run(synthetic):
+    """SIGINT arriving while Rust works (what Ctrl-C does) is seen after the current run."""
+    _, _, task = synthetic
+    main = threading.main_thread().ident
+    timer = threading.Timer(0.3, signal.pthread_kill, (main, signal.SIGINT))
+    timer.start()
+    try:
+        out = hs.noise_experiment(task, rot=0.003, repetitions=200, levels=1, max_iterations=5)
+    finally:
+        timer.cancel()
+    assert out["stopped"] and out["interrupted"]
+    assert 1 <= len(out["level"]) < 200 and len(out["termination"]) == len(out["level"])
 
 
 def test_callback_exceptions_propagate(two_fingers):
