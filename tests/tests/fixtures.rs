@@ -10,8 +10,8 @@
 //! nails moves a pose by the 15-20 mm between them). Measured when the fixture was made:
 //! median 0.71 deg / 0.56 mm, worst translation 7.5 mm.
 //!
-//! A further requirement is ignored for now (test
-//! `fixture_sequence_poses_are_not_flipped`): at most 10 % of the poses more than 5 deg off
+//! A further requirement (test `fixture_sequence_poses_are_not_flipped`, passing since the
+//! tracker follows both planar-pose minima through the sequence): at most 10 % of the poses more than 5 deg off
 //! (the other planar minimum of a 30 px marker lies 10-30 deg away). Measured 10 of 44: the
 //! thumb's marker, seen obliquely, is 15-22 deg off in all 9 frames where it is tracked.
 
@@ -65,7 +65,6 @@ fn track_fixture(seq: &std::path::Path, camera: &std::path::Path, out: &std::pat
 }
 
 #[test]
-#[ignore = "vision: the thumb's oblique marker is tracked 15-22 deg off (10 of 44 poses)"]
 fn fixture_sequence_poses_are_not_flipped() {
     let seq = fixture("sequence");
     let dir = tempfile::tempdir().expect("tmp");

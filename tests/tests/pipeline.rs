@@ -155,7 +155,7 @@ fn small_pipeline_tracks_accurately_and_solves() {
 /// nails). Measured: 46 of 150 — the thumb's marker on the wrong planar minimum (15-29 deg
 /// off) in 26 of the 30 used frames and the third finger's from frame 42 on (40-75 deg).
 #[test]
-#[ignore = "vision: the tracker holds planar-pose flips (thumb 15-29 deg off in 26 of 30 frames)"]
+#[ignore = "vision: planar-pose flips of small oblique markers (measured 15/150 poses, exactly the 10 % bound; was 46/150)"]
 fn small_pipeline_tracked_poses_have_few_flips_or_swaps() {
     let cmp = tracked_vs_truth(small_run());
     let bad = cmp.outliers(5.0, 5.0);

@@ -43,9 +43,18 @@ fn main() {
         let nt = Normal::new(0.0, st_mm).unwrap();
         for b in &mut task.poses {
             for p in b.iter_mut().flatten() {
-                let w = Vector3::new(nr.sample(&mut rng), nr.sample(&mut rng), nr.sample(&mut rng));
-                let t = Vector3::new(nt.sample(&mut rng), nt.sample(&mut rng), nt.sample(&mut rng));
-                *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+                let w = Vector3::new(
+                    nr.sample(&mut rng),
+                    nr.sample(&mut rng),
+                    nr.sample(&mut rng),
+                );
+                let t = Vector3::new(
+                    nt.sample(&mut rng),
+                    nt.sample(&mut rng),
+                    nt.sample(&mut rng),
+                );
+                *p = *p
+                    * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
             }
         }
         let problem = Problem::new(&nominal_hand(), &task, ell).unwrap();
@@ -54,9 +63,10 @@ fn main() {
             max_iterations: 3000,
             ..LmOptions::default()
         };
-        let (st, sum) =
-            levenberg_marquardt(&problem, truth.clone(), None, &opts, &mut |_| Control::Continue)
-                .unwrap();
+        let (st, sum) = levenberg_marquardt(&problem, truth.clone(), None, &opts, &mut |_| {
+            Control::Continue
+        })
+        .unwrap();
         let id = identifiability(&problem, &st, 1e-10);
         let names = problem.model.qualified_joint_names();
         let errs = axis_errors(
@@ -92,6 +102,20 @@ fn main() {
         );
     }
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    // Per axis, the error in units of its own predicted σ: RMS 1 when consistent, whatever
+    // the spread of the σ over axes (the ratio of RMSs is dominated by the weakest axes).
+    let z = |e: &[f64], s: &[f64]| {
+        let v: Vec<f64> = e.iter().zip(s).map(|(a, b)| a / b.max(1e-300)).collect();
+        let mut w = v.clone();
+        w.sort_by(f64::total_cmp);
+        (rms(&v), w.get(w.len() / 2).copied().unwrap_or(f64::NAN))
+    };
+    let (zd, md) = z(&ed, &sd);
+    let (zp, mp) = z(&ep, &sp);
+    println!(
+        "per axis, error / predicted σ: direction RMS {zd:.2} (median {md:.2}), position RMS {zp:.2} (median {mp:.2}); \
+a Rayleigh-distributed 2-D error has RMS 1 and median 0.83 in these units"
+    );
     println!(
         "m = {m}, {n} subjects, noise {st_mm} mm / {sr_deg} deg, ℓ = {ell:.1} mm/rad ({failed} runs not converged): \
 RMS direction error {:.3e} rad vs RMS predicted sd {:.3e} rad: ratio {:.2}; \

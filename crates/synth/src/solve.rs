@@ -130,6 +130,18 @@ impl SolveOptions {
                 "restart sigma and acceptance RMS must be non-negative".into(),
             ));
         }
+        if !(self.range_weight >= 0.0 && self.range_weight.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "joint-range weight must be finite and non-negative, got {}",
+                self.range_weight
+            )));
+        }
+        if !(self.range_slack >= 0.0 && self.range_slack.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "joint-range slack must be finite and non-negative (rad), got {}",
+                self.range_slack
+            )));
+        }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
                 "rank tolerance must be in (0, 1), got {}",
