@@ -459,8 +459,6 @@ pub fn solve(
         o.range_slack = v;
     }
     o.validate()?;
-    check_range(&o)?;
-
     let task = &task.0;
     let init = &model.0;
     let mut raised: Option<PyErr> = None;
@@ -505,23 +503,6 @@ pub fn solve(
         sol: result?,
         interrupted,
     })
-}
-
-/// The range penalty's numbers, which `SolveOptions::validate` of handsynth-synth does not
-/// check (it reads a negative or NaN weight as "off" and a negative slack narrows the ranges
-/// past each other): refused here so a typo is not silently a different solve.
-fn check_range(o: &SolveOptions) -> Result<()> {
-    for (name, v) in [
-        ("range_weight", o.range_weight),
-        ("range_slack", o.range_slack),
-    ] {
-        if !(v >= 0.0 && v.is_finite()) {
-            return Err(Error::value(format!(
-                "{name} must be finite and non-negative, got {v}"
-            )));
-        }
-    }
-    Ok(())
 }
 
 /// System dimensions of the design equations (thesis §5.2, eqs. 5.1-5.5, Table 5.2).

@@ -187,7 +187,9 @@ def test_range_and_inner_options_are_checked(synthetic):
     _, _, task = synthetic
     hand = hs.nominal_hand()
     for name, bad in [("range_weight", -1.0), ("range_weight", float("nan")), ("range_slack", -0.1)]:
-        with pytest.raises(ValueError, match=f"{name} must be finite and non-negative"):
+        # The library's own message (SolveOptions::validate), e.g. "joint-range weight must
+        # be finite and non-negative, got -1".
+        with pytest.raises(ValueError, match="must be finite and non-negative"):
             hs.solve(task, hand, **{name: bad})
     with pytest.raises(hs.HandsynthError, match="the iteration limit must be at least 1"):
         hs.solve(task, hand, max_iterations=0, inner_iterations=0)
