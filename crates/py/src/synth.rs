@@ -29,6 +29,7 @@ const LINEAR: Choices<LinearSolver> = Choices {
     arg: "linear",
     table: &[
         ("schur", LinearSolver::Schur),
+        ("schur-qr", LinearSolver::SchurQr),
         ("dense", LinearSolver::Dense),
     ],
 };

@@ -36,6 +36,50 @@ fn schur_step_equals_dense_step() {
 }
 
 #[test]
+fn square_root_schur_step_equals_normal_equation_step_with_penalty_and_prior() {
+    let subj = support::subject(13, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 30, 13);
+    let task = support::task(&subj, &q);
+    let mut p = Problem::new(&nominal_hand(), &task, 50.0).unwrap();
+    let (lo, hi) = p.model.limits();
+    // Narrowed ranges so that the penalty rows and the offsets are active.
+    p.set_relative_limits(Some((
+        lo.iter().map(|l| l + 0.05).collect(),
+        hi.iter().map(|h| h - 0.05).collect(),
+        1e2,
+    )));
+    let init = initialise(&nominal_hand(), &task, 50.0).unwrap();
+    let prior = handsynth_synth::Prior {
+        axes: init.state.axes.clone(),
+        weight: 0.1,
+    };
+    let mut one = LmOptions {
+        max_iterations: 1,
+        ..LmOptions::default()
+    };
+    let (a, sa) = levenberg_marquardt(&p, init.state.clone(), Some(&prior), &one, &mut |_| {
+        Control::Continue
+    })
+    .unwrap();
+    one.linear = LinearSolver::SchurQr;
+    let (b, sb) = levenberg_marquardt(&p, init.state, Some(&prior), &one, &mut |_| {
+        Control::Continue
+    })
+    .unwrap();
+    assert!(sa.history[0].accepted && sb.history[0].accepted);
+    assert!((sa.final_cost - sb.final_cost).abs() < 1e-6 * sa.final_cost);
+    for (x, y) in a.axes.iter().zip(&b.axes) {
+        assert!((x.dir - y.dir).norm() < 1e-8 && (x.point - y.point).norm() < 1e-6);
+    }
+    for (x, y) in a.angles.iter().flatten().zip(b.angles.iter().flatten()) {
+        assert!((x - y).abs() < 1e-8, "{x} vs {y}");
+    }
+    for (x, y) in a.offsets.iter().zip(&b.offsets) {
+        assert!((x - y).abs() < 1e-8, "{x} vs {y}");
+    }
+}
+
+#[test]
 fn lines_stay_on_their_manifold() {
     let subj = support::subject(12, 5f64.to_radians(), 2.0);
     let q = support::angles(&subj, 30, 12);

@@ -71,7 +71,8 @@ pub struct Args {
     /// Jacobian: analytic or fd.
     #[arg(long, default_value = "analytic")]
     pub jacobian: String,
-    /// Linear solver: schur or dense.
+    /// Linear solver: schur (normal equations), schur-qr (orthogonal factorisations: the
+    /// condition of J, not JᵀJ; for the minimal number of frames) or dense.
     #[arg(long, default_value = "schur")]
     pub linear: String,
     /// Restarts when the fit is not exact.
@@ -225,7 +226,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     opts.lm.linear = match a.linear.as_str() {
         "schur" => LinearSolver::Schur,
         "dense" => LinearSolver::Dense,
-        o => bail!("--linear {o}: expected schur or dense"),
+        "schur-qr" => LinearSolver::SchurQr,
+        o => bail!("--linear {o}: expected schur, schur-qr or dense"),
     };
     if let Some(s) = &a.step {
         opts.stages = s
