@@ -30,6 +30,9 @@ fn main() {
     if let Ok(s) = std::env::var("INNER") {
         opts.lm.inner_iterations = s.parse().unwrap();
     }
+    if std::env::var("GEO").is_ok() {
+        opts.lm.geodesic = true;
+    }
     if let Ok(s) = std::env::var("SLACK") {
         opts.range_slack = s.parse().unwrap();
     }

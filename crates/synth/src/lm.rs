@@ -88,6 +88,14 @@ pub struct LmOptions {
     /// Hold the angles: steps move the axes only.
     #[serde(default)]
     pub fix_angles: bool,
+    /// Geodesic acceleration (Transtrum & Sethna, 2012): add to every step `v` the
+    /// second-order correction `a/2`, `a` solving the same damped system with the residuals'
+    /// second directional derivative along `v` (one finite difference, one extra residual
+    /// evaluation per step), and reject steps with `2‖a‖/‖v‖ > 0.75`. It lets LM follow
+    /// narrow curved valleys and converge where the Jacobian is nearly singular. Schur
+    /// solver only.
+    #[serde(default)]
+    pub geodesic: bool,
 }
 
 impl Default for LmOptions {
@@ -101,6 +109,7 @@ impl Default for LmOptions {
             cost_floor: 1e-24,
             inner_iterations: 0,
             fix_angles: false,
+            geodesic: false,
         }
     }
 }
@@ -219,6 +228,7 @@ pub struct LmSummary {
 }
 
 /// Per-frame normal equation blocks.
+#[derive(Clone)]
 struct FrameSys {
     v: DMatrix<f64>,
     w: DMatrix<f64>,
@@ -226,6 +236,7 @@ struct FrameSys {
 }
 
 /// The normal equations `JᵀJ`, `Jᵀr` in arrow form.
+#[derive(Clone)]
 pub(crate) struct Normal {
     frames: Vec<FrameSys>,
     pub(crate) u: DMatrix<f64>,
@@ -713,6 +724,70 @@ impl Problem {
     }
 }
 
+impl Problem {
+    /// The normal equations with the gradient replaced by `Jᵀ r''`, `r''` the second
+    /// directional derivative of the data residuals along the step `(dl, dt)` by a finite
+    /// difference of size `h` (prior and penalty rows: treated as linear).
+    fn geodesic_rhs(&self, st: &State, n: &Normal, dl: &[f64], dt: &[Vec<f64>], h: f64) -> Normal {
+        let r = self.n_joints();
+        let nl = self.n_global();
+        let sl: Vec<f64> = dl.iter().map(|x| x * h).collect();
+        let stv: Vec<Vec<f64>> = dt
+            .iter()
+            .map(|d| d.iter().map(|x| x * h).collect())
+            .collect();
+        let moved = self.retract(st, &sl, &stv);
+        let per: Vec<(DVector<f64>, DVector<f64>)> = (0..self.n_frames - 1)
+            .into_par_iter()
+            .map(|f| {
+                let mut gt = DVector::zeros(r);
+                let mut gl = DVector::zeros(nl);
+                for k in 0..self.n_branches() {
+                    let (Some(b0), Some(b1)) =
+                        (self.block(st, f, k, true), self.block(&moved, f, k, false))
+                    else {
+                        continue;
+                    };
+                    let chain = &self.chains[k];
+                    let mut jv = [0.0; 6];
+                    for (c, &i) in chain.iter().enumerate() {
+                        for q in 0..6 {
+                            jv[q] += b0.jt[c][q] * dt[f][i];
+                        }
+                        if let Some(ac) = self.axis_col[i] {
+                            for a in 0..4 {
+                                for q in 0..6 {
+                                    jv[q] += b0.jl[c][a][q] * dl[4 * ac + a];
+                                }
+                            }
+                        }
+                    }
+                    let mut rdd = [0.0; 6];
+                    for q in 0..6 {
+                        rdd[q] = 2.0 / h * ((b1.r[q] - b0.r[q]) / h - jv[q]);
+                    }
+                    for (c, &i) in chain.iter().enumerate() {
+                        gt[i] += dot6(&b0.jt[c], &rdd);
+                        if let Some(ac) = self.axis_col[i] {
+                            for a in 0..4 {
+                                gl[4 * ac + a] += dot6(&b0.jl[c][a], &rdd);
+                            }
+                        }
+                    }
+                }
+                (gt, gl)
+            })
+            .collect();
+        let mut out = n.clone();
+        out.gl = DVector::zeros(nl);
+        for (fs, (gt, gl)) in out.frames.iter_mut().zip(per) {
+            fs.gt = gt;
+            out.gl += gl;
+        }
+        out
+    }
+}
+
 /// One frame after the QR elimination of its angles: `[R_θ R_θa c_θ]` and the reduced rows
 /// `[R̂_a ĉ]` on the shared unknowns.
 struct FrameQr {
@@ -1025,9 +1100,45 @@ pub fn levenberg_marquardt(
         let mut stop_reason = None;
         match step {
             Some((dl, dt, pred)) => {
+                let mut dl = dl;
+                let mut dt = dt;
+                let mut too_curved = false;
+                if opts.geodesic && opts.linear == LinearSolver::Schur {
+                    if let Some(n) = normal.as_ref() {
+                        let g = problem.geodesic_rhs(&st, n, &dl, &dt, 0.1);
+                        if let Some((al, at, _)) = problem.schur_step(&g, lambda, opts.fix_angles) {
+                            let vn = dl
+                                .iter()
+                                .chain(dt.iter().flatten())
+                                .map(|x| x * x)
+                                .sum::<f64>();
+                            let an = al
+                                .iter()
+                                .chain(at.iter().flatten())
+                                .map(|x| x * x)
+                                .sum::<f64>();
+                            if 2.0 * an.sqrt() > 0.75 * vn.sqrt() {
+                                too_curved = true;
+                            } else {
+                                for (x, y) in dl.iter_mut().zip(&al) {
+                                    *x += 0.5 * y;
+                                }
+                                for (fx, fy) in dt.iter_mut().zip(&at) {
+                                    for (x, y) in fx.iter_mut().zip(fy) {
+                                        *x += 0.5 * y;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
                 let cand =
                     problem.optimise_angles(problem.retract(&st, &dl, &dt), opts.inner_iterations);
-                let c_new = problem.cost(&cand, prior);
+                let c_new = if too_curved {
+                    f64::INFINITY
+                } else {
+                    problem.cost(&cand, prior)
+                };
                 let rho = if pred > 0.0 {
                     (cost - c_new) / pred
                 } else {

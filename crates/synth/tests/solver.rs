@@ -168,3 +168,31 @@ fn nominal_hand_data_reports_undetermined_parameters() {
         }
     }
 }
+
+#[test]
+fn geodesic_acceleration_converges_from_a_perturbed_truth() {
+    let subj = support::subject(14, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 50, 14);
+    let task = support::task(&subj, &q);
+    let (p, truth) = handsynth_synth::noise::truth_state(&task, 50.0).unwrap();
+    let mut s0 = truth.clone();
+    for (i, ax) in s0.axes.iter_mut().enumerate() {
+        let k = (i as f64 * 0.37).sin();
+        *ax = ax.retract(&[0.003 * k, -0.002 * k, 0.1 * k, 0.05]);
+    }
+    let opts = LmOptions {
+        max_iterations: 100,
+        geodesic: true,
+        ..LmOptions::default()
+    };
+    let (st, sum) = levenberg_marquardt(&p, s0, None, &opts, &mut |_| Control::Continue).unwrap();
+    assert!(
+        sum.final_cost < 1e-20,
+        "{:e} after {:?}",
+        sum.final_cost,
+        sum.termination
+    );
+    for (a, b) in st.axes.iter().zip(&truth.axes) {
+        assert!(a.dir.dot(&b.dir).abs() > 1.0 - 1e-12);
+    }
+}

@@ -75,6 +75,9 @@ pub struct Args {
     /// condition of J, not JᵀJ; for the minimal number of frames) or dense.
     #[arg(long, default_value = "schur")]
     pub linear: String,
+    /// Geodesic acceleration of every LM step (second-order correction; Schur solver only).
+    #[arg(long)]
+    pub geodesic: bool,
     /// Restarts when the fit is not exact.
     #[arg(long = "restarts")]
     pub restarts: Option<usize>,
@@ -210,6 +213,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(i) = a.inner {
         opts.lm.inner_iterations = i;
     }
+    opts.lm.geodesic = a.geodesic;
     if let Some(w) = a.range_weight {
         opts.range_weight = w;
     }
