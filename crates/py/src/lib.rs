@@ -75,6 +75,7 @@ mod noise;
 mod synth;
 mod task;
 mod vision;
+mod watch;
 
 use pyo3::prelude::*;
 

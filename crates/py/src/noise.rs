@@ -2,9 +2,8 @@
 //! plain Levenberg-Marquardt started from the task's truth perturbed by Gaussian noise.
 
 use handsynth_synth::noise::{self as hn, NoiseOptions, NoiseRun};
-use handsynth_synth::{Control, LmOptions, SolveOptions};
+use handsynth_synth::{LmOptions, SolveOptions};
 use numpy::IntoPyArray;
-use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -12,6 +11,7 @@ use crate::arrays;
 use crate::error::{Error, Result};
 use crate::synth::TERMINATION;
 use crate::task::PyTask;
+use crate::watch::Watch;
 
 /// The library's defaults of :func:`noise_experiment` as a dict (its keyword arguments).
 #[pyfunction]
@@ -214,48 +214,14 @@ pub fn noise_experiment<'py>(
     }
 
     let task = &task.0;
-    let mut raised: Option<PyErr> = None;
-    let mut interrupted = false;
-    let mut stopped = false;
+    let mut w = Watch::default();
     let runs = py.detach(|| {
         hn::noise_experiment(task, &lm, rot_scale, &o, &mut |done, total, run| {
-            Python::attach(|py| {
-                if let Err(e) = py.check_signals() {
-                    if e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                        interrupted = true;
-                    } else {
-                        raised = Some(e);
-                    }
-                    stopped = true;
-                    return Control::Stop;
-                }
-                let Some(cb) = &progress else {
-                    return Control::Continue;
-                };
-                let outcome = run_dict(py, done, total, run)
-                    .and_then(|d| cb.call1(py, (d,)))
-                    .and_then(|r| r.is_truthy(py));
-                match outcome {
-                    Ok(false) => Control::Continue,
-                    Ok(true) => {
-                        stopped = true;
-                        Control::Stop
-                    }
-                    Err(e) => {
-                        if e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                            interrupted = true;
-                        } else {
-                            raised = Some(e);
-                        }
-                        stopped = true;
-                        Control::Stop
-                    }
-                }
-            })
+            Python::attach(|py| w.poll(py, progress.as_ref(), |py| run_dict(py, done, total, run)))
         })
     });
-    if let Some(e) = raised {
+    if let Some(e) = w.raised {
         return Err(Error::Python(e));
     }
-    runs_dict(py, &runs?, stopped, interrupted)
+    runs_dict(py, &runs?, w.stopped, w.interrupted)
 }

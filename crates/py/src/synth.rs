@@ -1,9 +1,8 @@
 //! Synthesis (`solve`) and system dimensions (`dims`) of `handsynth-synth`.
 
 use handsynth_synth::{
-    self as hsy, dims as hdims, Control, JacobianMode, LinearSolver, SolveOptions, Termination,
+    self as hsy, dims as hdims, JacobianMode, LinearSolver, SolveOptions, Termination,
 };
-use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -13,6 +12,7 @@ use crate::dq::PyDualQuat;
 use crate::error::{Error, Result};
 use crate::kin::PyTreeModel;
 use crate::task::PyTask;
+use crate::watch::Watch;
 use numpy::PyArrayDyn;
 
 /// ``jacobian=``.
@@ -462,47 +462,23 @@ pub fn solve(
     o.validate()?;
     let task = &task.0;
     let init = &model.0;
-    let mut raised: Option<PyErr> = None;
-    let mut interrupted = false;
+    let mut w = Watch::default();
     let result = py.detach(|| {
         // (the progress type is not exported by handsynth-synth; its fields are used directly)
         hsy::solve(task, init, &o, &mut |p| {
             Python::attach(|py| {
-                if let Err(e) = py.check_signals() {
-                    if e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                        interrupted = true;
-                    } else {
-                        raised = Some(e);
-                    }
-                    return Control::Stop;
-                }
-                let Some(cb) = &progress else {
-                    return Control::Continue;
-                };
-                let outcome = progress_dict(py, p.attempt, p.run, p.iteration)
-                    .and_then(|d| cb.call1(py, (d,)))
-                    .and_then(|r| r.is_truthy(py));
-                match outcome {
-                    Ok(true) => Control::Stop,
-                    Ok(false) => Control::Continue,
-                    Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => {
-                        interrupted = true;
-                        Control::Stop
-                    }
-                    Err(e) => {
-                        raised = Some(e);
-                        Control::Stop
-                    }
-                }
+                w.poll(py, progress.as_ref(), |py| {
+                    progress_dict(py, p.attempt, p.run, p.iteration)
+                })
             })
         })
     });
-    if let Some(e) = raised {
+    if let Some(e) = w.raised {
         return Err(Error::Python(e));
     }
     Ok(PySolution {
         sol: result?,
-        interrupted,
+        interrupted: w.interrupted,
     })
 }
 
