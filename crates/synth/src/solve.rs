@@ -33,7 +33,6 @@
 
 use std::time::Instant;
 
-use handsynth_dualquat::DualQuat;
 use handsynth_kinematics::{Task, TreeModel};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -419,6 +418,5 @@ pub fn fitted_model(problem: &Problem, st: &State, initial: &Initial) -> TreeMod
         b.tool = problem.first_pose(k);
     }
     m.name = format!("{} (fitted)", m.name);
-    let _ = DualQuat::identity();
     m
 }
