@@ -202,3 +202,27 @@ fn bad_data_exits_1_with_a_located_message() {
     let e = fails(&["gen-data", "--poses", "0", "-o", s(&j)]);
     assert!(e.contains("--poses"), "{e}");
 }
+
+#[test]
+fn solve_refuses_negative_noise_and_noise_without_truth() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let t = dir.path().join("t.json");
+    ok(&["gen-data", "--poses", "30", "-o", s(&t)]);
+    let out = dir.path().join("o");
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--noise-rot=-0.1"]);
+    assert!(
+        e.contains("rotation noise must be a finite, non-negative"),
+        "{e}"
+    );
+    // Without the truth there is nothing to start from.
+    let text = std::fs::read_to_string(&t).expect("task");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v.as_object_mut().expect("object").remove("truth");
+    let bare = dir.path().join("bare.json");
+    std::fs::write(&bare, v.to_string()).expect("write");
+    let e = fails(&["solve", s(&bare), "-o", s(&out), "--noise-rot", "0.01"]);
+    assert!(
+        e.contains("start from the truth") && e.contains("bare.json"),
+        "{e}"
+    );
+}

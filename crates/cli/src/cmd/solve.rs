@@ -255,6 +255,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         levels: a.noise_levels,
         seed: a.seed,
     };
+    // A negative or NaN sigma is an error, not "no noise".
+    noise.validate()?;
     if noise.any() {
         return run_noise(&a, &task, &opts, &noise, &stop);
     }
