@@ -228,7 +228,6 @@ pub struct LmSummary {
 }
 
 /// Per-frame normal equation blocks.
-#[derive(Clone)]
 struct FrameSys {
     v: DMatrix<f64>,
     w: DMatrix<f64>,
@@ -236,7 +235,6 @@ struct FrameSys {
 }
 
 /// The normal equations `JᵀJ`, `Jᵀr` in arrow form.
-#[derive(Clone)]
 pub(crate) struct Normal {
     frames: Vec<FrameSys>,
     pub(crate) u: DMatrix<f64>,
@@ -363,12 +361,28 @@ impl Problem {
         lambda: f64,
         fix_angles: bool,
     ) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+        self.schur_solve(n, None, lambda, fix_angles)
+    }
+
+    /// [`Problem::schur_step`] with the gradient (`Jᵀr` of the shared unknowns, then of every
+    /// frame's angles) replaced by `grad` when given: the same damped matrix, another
+    /// right-hand side (geodesic acceleration).
+    fn schur_solve(
+        &self,
+        n: &Normal,
+        grad: Option<(&DVector<f64>, &[DVector<f64>])>,
+        lambda: f64,
+        fix_angles: bool,
+    ) -> Option<(Vec<f64>, Vec<Vec<f64>>, f64)> {
+        let gl = grad.map_or(&n.gl, |g| g.0);
+        let gt = |f: usize| grad.map_or(&n.frames[f].gt, |g| &g.1[f]);
         let nl = n.u.nrows();
         let r = self.n_joints();
         let elim: Vec<_> = n
             .frames
             .par_iter()
-            .map(|fs| {
+            .enumerate()
+            .map(|(f, fs)| {
                 let mut vd = fs.v.clone();
                 let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
                 for i in 0..r {
@@ -377,7 +391,7 @@ impl Problem {
                 let ch = vd.cholesky()?;
                 let y = ch.solve(&fs.w.transpose());
                 let z = &fs.w * &y;
-                let zg = &fs.w * ch.solve(&fs.gt);
+                let zg = &fs.w * ch.solve(gt(f));
                 Some((ch, z, zg))
             })
             .collect::<Option<Vec<_>>>()?;
@@ -389,7 +403,7 @@ impl Problem {
                 s[(i, j)] = n.u[(i, j)];
             }
             s[(i, i)] += lambda * diag_floor(n.u[(i, i)], umax);
-            b[(i, 0)] = -n.gl[i];
+            b[(i, 0)] = -gl[i];
         }
         for (_, z, zg) in elim.iter().filter(|_| !fix_angles) {
             for i in 0..nl {
@@ -410,11 +424,12 @@ impl Problem {
         let dt: Vec<Vec<f64>> = elim
             .par_iter()
             .zip(&n.frames)
-            .map(|((ch, _, _), fs)| {
+            .enumerate()
+            .map(|(f, ((ch, _, _), fs))| {
                 if fix_angles {
                     return vec![0.0; r];
                 }
-                let rhs = -(&fs.gt + fs.w.transpose() * &dlv);
+                let rhs = -(gt(f) + fs.w.transpose() * &dlv);
                 ch.solve(&rhs).as_slice().to_vec()
             })
             .collect();
@@ -424,12 +439,13 @@ impl Problem {
         // Predicted reduction ½ δᵀ(λ D δ − g).
         let mut pred = 0.0;
         for i in 0..nl {
-            pred += dl[i] * (lambda * diag_floor(n.u[(i, i)], umax) * dl[i] - n.gl[i]);
+            pred += dl[i] * (lambda * diag_floor(n.u[(i, i)], umax) * dl[i] - gl[i]);
         }
-        for (fs, d) in n.frames.iter().zip(&dt) {
+        for (f, (fs, d)) in n.frames.iter().zip(&dt).enumerate() {
             let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+            let g = gt(f);
             for i in 0..r {
-                pred += d[i] * (lambda * diag_floor(fs.v[(i, i)], max) * d[i] - fs.gt[i]);
+                pred += d[i] * (lambda * diag_floor(fs.v[(i, i)], max) * d[i] - g[i]);
             }
         }
         Some((dl, dt, 0.5 * pred))
@@ -725,10 +741,16 @@ impl Problem {
 }
 
 impl Problem {
-    /// The normal equations with the gradient replaced by `Jᵀ r''`, `r''` the second
+    /// The gradient `Jᵀ r''` (shared unknowns, then every frame's angles), `r''` the second
     /// directional derivative of the data residuals along the step `(dl, dt)` by a finite
     /// difference of size `h` (prior and penalty rows: treated as linear).
-    fn geodesic_rhs(&self, st: &State, n: &Normal, dl: &[f64], dt: &[Vec<f64>], h: f64) -> Normal {
+    fn geodesic_rhs(
+        &self,
+        st: &State,
+        dl: &[f64],
+        dt: &[Vec<f64>],
+        h: f64,
+    ) -> (DVector<f64>, Vec<DVector<f64>>) {
         let r = self.n_joints();
         let nl = self.n_global();
         let sl: Vec<f64> = dl.iter().map(|x| x * h).collect();
@@ -778,13 +800,13 @@ impl Problem {
                 (gt, gl)
             })
             .collect();
-        let mut out = n.clone();
-        out.gl = DVector::zeros(nl);
-        for (fs, (gt, gl)) in out.frames.iter_mut().zip(per) {
-            fs.gt = gt;
-            out.gl += gl;
+        let mut gl = DVector::zeros(nl);
+        let mut gts = Vec::with_capacity(per.len());
+        for (gt, g) in per {
+            gl += g;
+            gts.push(gt);
         }
-        out
+        (gl, gts)
     }
 }
 
@@ -1105,8 +1127,10 @@ pub fn levenberg_marquardt(
                 let mut too_curved = false;
                 if opts.geodesic && opts.linear == LinearSolver::Schur {
                     if let Some(n) = normal.as_ref() {
-                        let g = problem.geodesic_rhs(&st, n, &dl, &dt, 0.1);
-                        if let Some((al, at, _)) = problem.schur_step(&g, lambda, opts.fix_angles) {
+                        let (gl, gts) = problem.geodesic_rhs(&st, &dl, &dt, 0.1);
+                        if let Some((al, at, _)) =
+                            problem.schur_solve(n, Some((&gl, &gts)), lambda, opts.fix_angles)
+                        {
                             let vn = dl
                                 .iter()
                                 .chain(dt.iter().flatten())
