@@ -297,28 +297,14 @@ impl Problem {
                         }
                     }
                 }
-                if let Some((t, wt)) = &self.angle_prior {
-                    for i in 0..r {
-                        v[(i, i)] += wt;
-                        gt[i] += wt * (st.angles[f][i] - t[i]);
+                self.add_angle_terms(&st.angles[f], &bounds, &mut v, &mut gt, |i, wt, e| {
+                    if off {
+                        // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
+                        w[(nf + i, i)] += wt;
+                        u[(nf + i, nf + i)] += wt;
+                        gl[nf + i] += wt * e;
                     }
-                }
-                if let Some((lo, hi, wt, _)) = &bounds {
-                    for i in 0..r {
-                        let a = st.angles[f][i];
-                        let e = a - a.clamp(lo[i], hi[i]);
-                        if e != 0.0 {
-                            v[(i, i)] += wt;
-                            gt[i] += wt * e;
-                            if off {
-                                // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
-                                w[(nf + i, i)] += wt;
-                                u[(nf + i, nf + i)] += wt;
-                                gl[nf + i] += wt * e;
-                            }
-                        }
-                    }
-                }
+                });
                 (FrameSys { v, w, gt }, u, gl)
             })
             .collect();
@@ -620,6 +606,35 @@ impl Problem {
 }
 
 impl Problem {
+    /// Adds one frame's angle-prior and joint-range terms to its angle block `v` and gradient
+    /// `g` at angles `th`; `active(i, w, excess)` is called for every joint beyond its range
+    /// (the caller adds the coupling to the offsets).
+    fn add_angle_terms(
+        &self,
+        th: &[f64],
+        bounds: &Option<crate::problem::Bounds>,
+        v: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+        mut active: impl FnMut(usize, f64, f64),
+    ) {
+        if let Some((t, w)) = &self.angle_prior {
+            for i in 0..th.len() {
+                v[(i, i)] += w;
+                g[i] += w * (th[i] - t[i]);
+            }
+        }
+        if let Some((lo, hi, w, _)) = bounds {
+            for i in 0..th.len() {
+                let e = th[i] - th[i].clamp(lo[i], hi[i]);
+                if e != 0.0 {
+                    v[(i, i)] += w;
+                    g[i] += w * e;
+                    active(i, *w, e);
+                }
+            }
+        }
+    }
+
     /// Sum of squares of relative frame `f`'s terms (data, angle prior, joint-range penalty)
     /// at angles `th`.
     fn frame_sq(
@@ -686,21 +701,7 @@ impl Problem {
                             }
                         }
                     }
-                    if let Some((t, w)) = &self.angle_prior {
-                        for i in 0..r {
-                            v[(i, i)] += w;
-                            g[i] += w * (th[i] - t[i]);
-                        }
-                    }
-                    if let Some((lo, hi, w, _)) = &bounds {
-                        for i in 0..r {
-                            let e = th[i] - th[i].clamp(lo[i], hi[i]);
-                            if e != 0.0 {
-                                v[(i, i)] += w;
-                                g[i] += w * e;
-                            }
-                        }
-                    }
+                    self.add_angle_terms(&th, &bounds, &mut v, &mut g, |_, _, _| {});
                     let max = (0..r).map(|i| v[(i, i)]).fold(0.0, f64::max);
                     let mut improved = false;
                     for _ in 0..8 {
