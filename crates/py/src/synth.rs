@@ -75,6 +75,9 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("rank_tolerance", o.rank_tolerance)?;
     d.set_item("range_weight", o.range_weight)?;
     d.set_item("range_slack", o.range_slack)?;
+    d.set_item("angle_starts", o.angle_starts)?;
+    d.set_item("axis_hops", o.axis_hops)?;
+    d.set_item("hop_sizes", o.hop_sizes.clone())?;
     Ok(d)
 }
 
@@ -362,6 +365,15 @@ fn progress_dict<'py>(
 /// range_slack : float
 ///     Slack (rad) added on both sides of every joint range before the penalty applies.
 ///     Finite and non-negative.
+/// angle_starts : int
+///     Basin hopping over the angles when the final fit is not exact: random starting
+///     points per frame (uniform in the joint ranges) for re-solving every frame's angles
+///     with the axes held, then another run; 0: off.
+/// axis_hops : int
+///     Basin hopping over the axes: random perturbations of every axis tried after the
+///     angle hops, each kept when it lowers the cost; 0: off.
+/// hop_sizes : sequence of float
+///     Sizes of the axis perturbations, rad (positions: 30 mm per rad), used in turn.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -378,7 +390,8 @@ fn progress_dict<'py>(
     initial_lambda = None, cost_floor = None, inner_iterations = None, rot_scale = None,
     prior_schedule = None, stages = None, restarts = None, restart_sigma = None,
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
-    range_slack = None, progress = None
+    range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
+    progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -402,6 +415,9 @@ pub fn solve(
     rank_tolerance: Option<f64>,
     range_weight: Option<f64>,
     range_slack: Option<f64>,
+    angle_starts: Option<usize>,
+    axis_hops: Option<usize>,
+    hop_sizes: Option<Vec<f64>>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -458,6 +474,15 @@ pub fn solve(
     }
     if let Some(v) = range_slack {
         o.range_slack = v;
+    }
+    if let Some(v) = angle_starts {
+        o.angle_starts = v;
+    }
+    if let Some(v) = axis_hops {
+        o.axis_hops = v;
+    }
+    if let Some(v) = hop_sizes {
+        o.hop_sizes = v;
     }
     o.validate()?;
     let task = &task.0;

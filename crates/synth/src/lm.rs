@@ -666,14 +666,85 @@ impl Problem {
         c
     }
 
+    /// Damped Gauss-Newton on relative frame `f`'s angles alone from `th0`, axes held: up
+    /// to `iterations` steps, each accepted only when it lowers the frame's cost. Returns the
+    /// angles and their sum of squares ([`Problem::frame_sq`]).
+    fn optimise_frame(
+        &self,
+        axes: &[crate::Axis],
+        th0: &[f64],
+        f: usize,
+        bounds: &Option<crate::problem::Bounds>,
+        iterations: usize,
+    ) -> (Vec<f64>, f64) {
+        let r = self.n_joints();
+        let mut th = th0.to_vec();
+        let mut c = self.frame_sq(axes, &th, f, bounds);
+        let mut mu = 1e-8;
+        let mut it = 0;
+        while it < iterations && c > 1e-30 {
+            it += 1;
+            let mut v = DMatrix::<f64>::zeros(r, r);
+            let mut g = DVector::<f64>::zeros(r);
+            for k in 0..self.n_branches() {
+                let Some(b) = self.block_at(axes, &th, f, k, true, false) else {
+                    continue;
+                };
+                let chain = &self.chains[k];
+                for (ca, &ia) in chain.iter().enumerate() {
+                    g[ia] += dot6(&b.jt[ca], &b.r);
+                    for (cb, &ib) in chain.iter().enumerate() {
+                        v[(ia, ib)] += dot6(&b.jt[ca], &b.jt[cb]);
+                    }
+                }
+            }
+            self.add_angle_terms(&th, bounds, &mut v, &mut g, |_, _, _| {});
+            let max = (0..r).map(|i| v[(i, i)]).fold(0.0, f64::max);
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut vd = v.clone();
+                for i in 0..r {
+                    vd[(i, i)] += mu * diag_floor(v[(i, i)], max);
+                }
+                let Some(ch) = vd.cholesky() else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let d = ch.solve(&(-&g));
+                let cand: Vec<f64> = th.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
+                let c2 = self.frame_sq(axes, &cand, f, bounds);
+                if c2.is_finite() && c2 < c {
+                    let rel = (c - c2) / c;
+                    th = cand;
+                    c = c2;
+                    mu = (mu * 0.1).max(1e-12);
+                    improved = rel > 1e-14;
+                    break;
+                }
+                mu *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        (th, c)
+    }
+
     /// Re-optimises every frame's angles with the axes held: up to `iterations` damped
     /// Gauss-Newton steps per frame, each accepted only when it lowers that frame's cost
     /// (so the total cost never rises). Frames in parallel.
     pub fn optimise_angles(&self, st: State, iterations: usize) -> State {
+        self.optimise_angles_from(st, &[], iterations)
+    }
+
+    /// [`Problem::optimise_angles`] from several starting points per frame: the frame's
+    /// current angles and every vector of `starts` (a global search over each frame's
+    /// inverse kinematics, whose nearly planar finger chains have several local solutions);
+    /// the lowest cost wins, so the total never rises.
+    pub fn optimise_angles_from(&self, st: State, starts: &[Vec<f64>], iterations: usize) -> State {
         if iterations == 0 {
             return st;
         }
-        let r = self.n_joints();
         let axes = &st.axes;
         let bounds = self.limit_bounds(&st);
         let angles: Vec<Vec<f64>> = st
@@ -681,56 +752,14 @@ impl Problem {
             .par_iter()
             .enumerate()
             .map(|(f, th0)| {
-                let mut th = th0.clone();
-                let mut c = self.frame_sq(axes, &th, f, &bounds);
-                let mut mu = 1e-8;
-                let mut it = 0;
-                while it < iterations && c > 1e-30 {
-                    it += 1;
-                    let mut v = DMatrix::<f64>::zeros(r, r);
-                    let mut g = DVector::<f64>::zeros(r);
-                    for k in 0..self.n_branches() {
-                        let Some(b) = self.block_at(axes, &th, f, k, true, false) else {
-                            continue;
-                        };
-                        let chain = &self.chains[k];
-                        for (ca, &ia) in chain.iter().enumerate() {
-                            g[ia] += dot6(&b.jt[ca], &b.r);
-                            for (cb, &ib) in chain.iter().enumerate() {
-                                v[(ia, ib)] += dot6(&b.jt[ca], &b.jt[cb]);
-                            }
-                        }
-                    }
-                    self.add_angle_terms(&th, &bounds, &mut v, &mut g, |_, _, _| {});
-                    let max = (0..r).map(|i| v[(i, i)]).fold(0.0, f64::max);
-                    let mut improved = false;
-                    for _ in 0..8 {
-                        let mut vd = v.clone();
-                        for i in 0..r {
-                            vd[(i, i)] += mu * diag_floor(v[(i, i)], max);
-                        }
-                        let Some(ch) = vd.cholesky() else {
-                            mu *= 10.0;
-                            continue;
-                        };
-                        let d = ch.solve(&(-&g));
-                        let cand: Vec<f64> = th.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
-                        let c2 = self.frame_sq(axes, &cand, f, &bounds);
-                        if c2.is_finite() && c2 < c {
-                            let rel = (c - c2) / c;
-                            th = cand;
-                            c = c2;
-                            mu = (mu * 0.1).max(1e-12);
-                            improved = rel > 1e-14;
-                            break;
-                        }
-                        mu *= 10.0;
-                    }
-                    if !improved {
-                        break;
+                let mut best = self.optimise_frame(axes, th0, f, &bounds, iterations);
+                for s in starts {
+                    let cand = self.optimise_frame(axes, s, f, &bounds, iterations);
+                    if cand.1 < best.1 {
+                        best = cand;
                     }
                 }
-                th
+                best.0
             })
             .collect();
         State {

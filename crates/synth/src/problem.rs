@@ -589,6 +589,26 @@ impl Problem {
             .collect()
     }
 
+    /// RMS nail position (mm) and rotation (rad) error of every branch over the frames
+    /// where it is observed (`(0, 0)` for an inactive branch): which finger does not fit.
+    pub fn branch_rms(&self, st: &State) -> Vec<(f64, f64)> {
+        (0..self.n_branches())
+            .map(|k| {
+                let (mut t, mut a, mut n) = (0.0, 0.0, 0usize);
+                for f in 0..self.n_frames - 1 {
+                    if let Some(b) = self.block(st, f, k, false) {
+                        t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
+                        a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
+                            / (self.rot_scale * self.rot_scale);
+                        n += 1;
+                    }
+                }
+                let n = n.max(1) as f64;
+                ((t / n).sqrt(), (a / n).sqrt())
+            })
+            .collect()
+    }
+
     /// The residual of the prior on axis `i` (6 values) and its derivatives `[a][row]`.
     pub(crate) fn prior_block(
         &self,

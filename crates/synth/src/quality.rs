@@ -104,6 +104,24 @@ pub struct Identifiability {
     pub std_devs: Vec<AxisStd>,
 }
 
+/// Eigenvalues of the reduced (Schur) information matrix at `st` (no prior), scaled to unit
+/// diagonal, relative to the largest, ascending: how well the data determine each
+/// combination of axis parameters.
+pub fn reduced_spectrum(problem: &Problem, st: &State) -> Vec<f64> {
+    let n = problem.normal(st, None);
+    let s = problem.reduced_matrix(&n);
+    let nl = s.nrows();
+    let d: Vec<f64> = (0..nl).map(|i| s[(i, i)].max(1e-300).sqrt()).collect();
+    let a = Mat::<f64>::from_fn(nl, nl, |i, j| s[(i, j)] / (d[i] * d[j]));
+    let Ok(eig) = a.self_adjoint_eigen(Side::Lower) else {
+        return Vec::new();
+    };
+    let mut ev: Vec<f64> = (0..nl).map(|i| eig.S()[i]).collect();
+    ev.sort_by(f64::total_cmp);
+    let max = ev.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
+    ev.iter().map(|e| e / max).collect()
+}
+
 /// The identifiability report at `st` (no prior; see the module docs).
 pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Identifiability {
     let names = problem.model.qualified_joint_names();

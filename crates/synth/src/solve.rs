@@ -30,6 +30,14 @@
 //!    the inverse-kinematics angles perturbed by `restart_sigma` (rad), keeping the best
 //!    (default 0: measured, restarts from the same local minimum's neighbourhood did not
 //!    reach the subject).
+//! 7. Basin hopping ([`hop`], `angle_starts` default 16, `axis_hops` default 12): when
+//!    the final run is still above `accept_rms`, every frame's angles are re-solved with
+//!    the axes held from that many random points in the ranges (best kept) and the run is
+//!    repeated while that helps; then random perturbations of all axes (`hop_sizes`), each
+//!    followed by the same angle re-solve and a run, kept when the cost drops. Measured
+//!    (session 3): most local minima of the joint problem hold a few frames in a wrong
+//!    basin of their inverse kinematics; the rest lie within about 0.01 rad and 0.2 mm of
+//!    the subject. See BENCHMARKS.md for the recovery rates with and without it.
 
 use std::time::Instant;
 
@@ -81,6 +89,29 @@ pub struct SolveOptions {
     /// Slack (rad) added on both sides of every range before the penalty applies.
     #[serde(default)]
     pub range_slack: f64,
+    /// Basin hopping over the angles: random starting points (uniform in the joint ranges)
+    /// tried per frame when the final run ends above `accept_rms` ([`hop`]); 0: off.
+    #[serde(default = "default_angle_starts")]
+    pub angle_starts: usize,
+    /// Basin hopping over the axes: random perturbations of every axis tried when the
+    /// angle hops no longer help ([`hop`]); 0: off.
+    #[serde(default = "default_axis_hops")]
+    pub axis_hops: usize,
+    /// Sizes of the axis perturbations (rad; positions move `30 mm` per rad), used in turn.
+    #[serde(default = "default_hop_sizes")]
+    pub hop_sizes: Vec<f64>,
+}
+
+fn default_angle_starts() -> usize {
+    16
+}
+
+fn default_axis_hops() -> usize {
+    12
+}
+
+fn default_hop_sizes() -> Vec<f64> {
+    vec![0.01, 0.003, 0.03]
 }
 
 impl Default for SolveOptions {
@@ -100,6 +131,9 @@ impl Default for SolveOptions {
             rank_tolerance: 1e-10,
             range_weight: 1e2,
             range_slack: 0.0,
+            angle_starts: default_angle_starts(),
+            axis_hops: default_axis_hops(),
+            hop_sizes: default_hop_sizes(),
         }
     }
 }
@@ -140,6 +174,14 @@ impl SolveOptions {
                 "joint-range slack must be finite and non-negative (rad), got {}",
                 self.range_slack
             )));
+        }
+        if self.hop_sizes.iter().any(|h| !(*h > 0.0 && h.is_finite()))
+            || (self.axis_hops > 0 && self.hop_sizes.is_empty())
+        {
+            return Err(Error::InvalidOptions(
+                "axis hop sizes must be finite and positive (rad), at least one when hopping"
+                    .into(),
+            ));
         }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
@@ -300,6 +342,153 @@ fn attempt(
     Ok((st, runs, false))
 }
 
+/// Random starting angles for every frame: uniform in the joint ranges, as angles relative to
+/// frame 1 (whose absolute angles are the range penalty's offsets when it is on).
+fn random_starts(
+    problem: &Problem,
+    st: &State,
+    count: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<Vec<f64>> {
+    use rand::Rng;
+    let (lo, hi) = problem.model.limits();
+    let r = problem.n_joints();
+    (0..count)
+        .map(|_| {
+            (0..r)
+                .map(|i| {
+                    let (a, b) = (lo[i].min(hi[i]), lo[i].max(hi[i]));
+                    let c = st.offsets.get(i).copied().unwrap_or(0.5 * (a + b));
+                    if b > a {
+                        rng.random_range(a..=b) - c
+                    } else {
+                        a - c
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Basin hopping after the final run, while the fit is above `accept_rms`.
+///
+/// Measured (session 3, 20 subjects at m = 50): the local minima the prior-free run stops in
+/// are of two kinds. (1) Some frames' angles sit in a wrong basin of that frame's inverse
+/// kinematics (nearly planar fingers have several), and the axes bend to fit them; a
+/// multi-start re-solve of every frame's angles with the axes held (`angle_starts` random
+/// points in the ranges per frame, the best kept, so the cost never rises) followed by
+/// another run escapes them. Even on the true model, one LM from mid-range left 2 of 50
+/// frames in such a basin. (2) Minima of the axes themselves, often within 0.01 rad and
+/// 0.2 mm of the subject: a random perturbation of every axis (`hop_sizes` rad, 30 mm per
+/// rad for positions, in turn), angles re-solved as in (1), and a run; kept when it lowers
+/// the cost (up to `axis_hops` tries, each followed by (1) again when it helped).
+/// `observer` sees every iteration (with the number of the hop's run) and may stop the
+/// search; the third value is then true.
+pub fn hop(
+    problem: &Problem,
+    st: State,
+    runs: Vec<LmSummary>,
+    opts: &SolveOptions,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    observer: &mut dyn FnMut(usize, &Iteration) -> Control,
+) -> Result<(State, Vec<LmSummary>, bool), Error> {
+    use rand::Rng;
+    let mut h = Hopper {
+        problem,
+        opts,
+        lm: LmOptions {
+            inner_iterations: 0,
+            ..opts.lm.clone()
+        },
+        runs,
+        stopped: false,
+        rng,
+        observer,
+    };
+    if h.done(&st) || (opts.angle_starts == 0 && opts.axis_hops == 0) {
+        return Ok((st, h.runs, false));
+    }
+    let mut st = h.angle_rounds(st)?;
+    for k in 0..opts.axis_hops {
+        if h.done(&st) || h.stopped {
+            break;
+        }
+        let c0 = problem.cost(&st, None);
+        let size = opts.hop_sizes[k % opts.hop_sizes.len()];
+        let mut cand = st.clone();
+        for (a, free) in cand.axes.iter_mut().zip(&problem.free) {
+            if *free {
+                let d = [
+                    h.rng.random_range(-size..size),
+                    h.rng.random_range(-size..size),
+                    30.0 * h.rng.random_range(-size..size),
+                    30.0 * h.rng.random_range(-size..size),
+                ];
+                *a = a.retract(&d);
+            }
+        }
+        let starts = random_starts(problem, &cand, opts.angle_starts, h.rng);
+        let cand = problem.optimise_angles_from(cand, &starts, 100);
+        let (s2, c1) = h.run(cand)?;
+        if c1 < c0 {
+            st = h.angle_rounds(s2)?;
+        }
+    }
+    Ok((st, h.runs, h.stopped))
+}
+
+/// The state of [`hop`].
+struct Hopper<'a> {
+    problem: &'a Problem,
+    opts: &'a SolveOptions,
+    lm: LmOptions,
+    runs: Vec<LmSummary>,
+    stopped: bool,
+    rng: &'a mut rand_chacha::ChaCha8Rng,
+    observer: &'a mut dyn FnMut(usize, &Iteration) -> Control,
+}
+
+impl Hopper<'_> {
+    fn done(&self, st: &State) -> bool {
+        rms(self.problem, st).0 <= self.opts.accept_rms
+    }
+
+    /// One prior-free run from `cand` (its summary kept): the state and its cost.
+    fn run(&mut self, cand: State) -> Result<(State, f64), Error> {
+        let rn = self.runs.len();
+        let obs = &mut *self.observer;
+        let (s2, sum) =
+            levenberg_marquardt(self.problem, cand, None, &self.lm, &mut |it| obs(rn, it))?;
+        let c = sum.final_cost;
+        self.stopped |= sum.termination == crate::Termination::Stopped;
+        self.runs.push(sum);
+        Ok((s2, c))
+    }
+
+    /// Angle hops (kind 1 of [`hop`]) until a round no longer lowers the cost by 0.1 %.
+    fn angle_rounds(&mut self, mut st: State) -> Result<State, Error> {
+        if self.opts.angle_starts == 0 {
+            return Ok(st);
+        }
+        for _ in 0..20 {
+            if self.done(&st) || self.stopped {
+                break;
+            }
+            let c0 = self.problem.cost(&st, None);
+            let starts = random_starts(self.problem, &st, self.opts.angle_starts, self.rng);
+            let cand = self.problem.optimise_angles_from(st.clone(), &starts, 100);
+            let (s2, c1) = self.run(cand)?;
+            if c1 < c0 {
+                st = s2;
+            }
+            if !(c1 < 0.999 * c0) {
+                break;
+            }
+        }
+        Ok(st)
+    }
+}
+
 /// Fits the axes of `init` (its topology, its axes as the starting point) to `task`.
 /// `observer` sees every LM iteration and may stop the solve (the best result so far is
 /// returned, with `stopped` set).
@@ -349,6 +538,17 @@ pub fn solve(
                 iteration: it,
             })
         })?;
+        let (st, runs, stop) = if stop {
+            (st, runs, true)
+        } else {
+            hop(&problem, st, runs, opts, &mut rng, &mut |run, it| {
+                observer(&Progress {
+                    attempt: a,
+                    run,
+                    iteration: it,
+                })
+            })?
+        };
         let c = problem.cost(&st, None);
         if best.as_ref().is_none_or(|b| c < b.2) {
             best = Some((st, runs, c));

@@ -96,6 +96,19 @@ pub struct Args {
     /// Slack added at both ends of every joint range before the penalty applies, rad.
     #[arg(long)]
     pub range_slack: Option<f64>,
+    /// Basin hopping over the angles when the final fit is not exact: random starting
+    /// points per frame for re-solving every frame's angles with the axes held (0: off;
+    /// default 16).
+    #[arg(long, value_name = "N")]
+    pub angle_starts: Option<usize>,
+    /// Basin hopping over the axes: random perturbations of all axes tried after the angle
+    /// hops (0: off; default 12).
+    #[arg(long, value_name = "N")]
+    pub axis_hops: Option<usize>,
+    /// Sizes of the axis perturbations, rad (positions: 30 mm per rad), used in turn
+    /// (default 0.01,0.003,0.03).
+    #[arg(long, value_delimiter = ',', value_name = "RAD,...")]
+    pub hop_sizes: Vec<f64>,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -219,6 +232,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(s) = a.range_slack {
         opts.range_slack = s;
+    }
+    if let Some(n) = a.angle_starts {
+        opts.angle_starts = n;
+    }
+    if let Some(n) = a.axis_hops {
+        opts.axis_hops = n;
+    }
+    if !a.hop_sizes.is_empty() {
+        opts.hop_sizes = a.hop_sizes.clone();
     }
     opts.seed = a.seed;
     opts.validate()?;

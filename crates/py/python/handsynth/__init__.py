@@ -260,6 +260,9 @@ def solve(
     rank_tolerance: float = _LM["rank_tolerance"],
     range_weight: float = _LM["range_weight"],
     range_slack: float = _LM["range_slack"],
+    angle_starts: int = _LM["angle_starts"],
+    axis_hops: int = _LM["axis_hops"],
+    hop_sizes: Sequence[float] = tuple(_LM["hop_sizes"]),
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -282,6 +285,9 @@ def solve(
         rank_tolerance=rank_tolerance,
         range_weight=range_weight,
         range_slack=range_slack,
+        angle_starts=angle_starts,
+        axis_hops=axis_hops,
+        hop_sizes=list(hop_sizes),
         progress=progress,
     )
 
