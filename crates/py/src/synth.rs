@@ -373,7 +373,8 @@ fn progress_dict<'py>(
 ///     Basin hopping over the axes: random perturbations of every axis tried after the
 ///     angle hops, each kept when it lowers the cost; 0: off.
 /// hop_sizes : sequence of float
-///     Sizes of the axis perturbations, rad (positions: 30 mm per rad), used in turn.
+///     Sizes of the axis perturbations, used in turn, as multiples of 20 rad per mm of the
+///     current RMS nail error (clamped to [1e-4, 0.05] rad; positions: 30 mm per rad).
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``

@@ -32,6 +32,21 @@ fn main() {
     if let Ok(x) = std::env::var("LINEAR") {
         opts.lm.linear = serde_json::from_str(&format!("\"{x}\"")).unwrap();
     }
+    if let Ok(x) = std::env::var("HOPSIZES") {
+        opts.hop_sizes = x.split(',').map(|x| x.parse().unwrap()).collect();
+    }
+    if let Ok(x) = std::env::var("AXISHOPS") {
+        opts.axis_hops = x.parse().unwrap();
+    }
+    if let Ok(x) = std::env::var("ACCEPT") {
+        opts.accept_rms = x.parse().unwrap();
+    }
+    if let Ok(x) = std::env::var("PTOL") {
+        opts.prior_tolerance = x.parse().unwrap();
+    }
+    if let Ok(x) = std::env::var("STARTS") {
+        opts.angle_starts = x.parse().unwrap();
+    }
     if std::env::var("GEO").is_ok() {
         opts.lm.geodesic = true;
     }

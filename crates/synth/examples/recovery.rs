@@ -39,6 +39,15 @@ fn main() {
     if let Ok(s) = std::env::var("ITERS") {
         opts.lm.max_iterations = s.parse().unwrap();
     }
+    if let Ok(s) = std::env::var("PTOL") {
+        opts.prior_tolerance = s.parse().unwrap();
+    }
+    if let Ok(s) = std::env::var("STARTS") {
+        opts.angle_starts = s.parse().unwrap();
+    }
+    if let Ok(s) = std::env::var("AXISHOPS") {
+        opts.axis_hops = s.parse().unwrap();
+    }
     if let Ok(s) = std::env::var("RESTARTS") {
         opts.restarts = s.parse().unwrap();
     }

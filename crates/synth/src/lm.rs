@@ -1220,7 +1220,13 @@ pub fn levenberg_marquardt(
                     } else if rel <= opts.tolerance && rel_pred <= opts.tolerance {
                         stop_reason = Some(Termination::SmallReduction);
                     } else if step_norm <= opts.tolerance * (1.0 + state_norm(&st)) {
-                        stop_reason = Some(Termination::SmallStep);
+                        if lambda <= 1e-9 {
+                            stop_reason = Some(Termination::SmallStep);
+                        } else {
+                            // A small step under strong damping is not convergence: the
+                            // damping may be what holds it back along a sloppy direction.
+                            lambda = (lambda * 1e-3).max(1e-15);
+                        }
                     }
                 } else {
                     lambda *= nu;

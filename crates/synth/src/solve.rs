@@ -33,7 +33,8 @@
 //! 7. Basin hopping ([`hop`], `angle_starts` default 16, `axis_hops` default 12): when
 //!    the final run is still above `accept_rms`, every frame's angles are re-solved with
 //!    the axes held from that many random points in the ranges (best kept) and the run is
-//!    repeated while that helps; then random perturbations of all axes (`hop_sizes`), each
+//!    repeated while that helps; then random perturbations of all axes (`hop_sizes` times a
+//!    size proportional to the RMS error), each
 //!    followed by the same angle re-solve and a run, kept when the cost drops. Measured
 //!    (session 3): most local minima of the joint problem hold a few frames in a wrong
 //!    basin of their inverse kinematics; the rest lie within about 0.01 rad and 0.2 mm of
@@ -75,7 +76,10 @@ pub struct SolveOptions {
     pub restarts: usize,
     /// Standard deviation of the restart perturbation, rad.
     pub restart_sigma: f64,
-    /// RMS nail position error (mm) below which a run is accepted without restarts.
+    /// RMS nail position error (mm) below which a run is accepted without restarts or
+    /// hops. Default 1e-10: at the minimal number of frames the Jacobian is nearly singular,
+    /// and a fit at 1e-7 mm RMS was measured 1e-3 rad away from the subject (the hops' fresh
+    /// runs finish the convergence).
     pub accept_rms: f64,
     /// Seed of the restart perturbations.
     pub seed: u64,
@@ -89,6 +93,11 @@ pub struct SolveOptions {
     /// Slack (rad) added on both sides of every range before the penalty applies.
     #[serde(default)]
     pub range_slack: f64,
+    /// Convergence tolerance of the runs with the prior on (the larger of this and
+    /// `lm.tolerance`): those runs only steer toward the anatomical basin, so they need not
+    /// converge to 1e-10.
+    #[serde(default = "default_prior_tolerance")]
+    pub prior_tolerance: f64,
     /// Basin hopping over the angles: random starting points (uniform in the joint ranges)
     /// tried per frame when the final run ends above `accept_rms` ([`hop`]); 0: off.
     #[serde(default = "default_angle_starts")]
@@ -97,9 +106,14 @@ pub struct SolveOptions {
     /// angle hops no longer help ([`hop`]); 0: off.
     #[serde(default = "default_axis_hops")]
     pub axis_hops: usize,
-    /// Sizes of the axis perturbations (rad; positions move `30 mm` per rad), used in turn.
+    /// Sizes of the axis perturbations, used in turn, as multiples of `20 rad/mm` times the
+    /// current RMS nail error (clamped to [1e-4, 0.05] rad); positions move `30 mm` per rad.
     #[serde(default = "default_hop_sizes")]
     pub hop_sizes: Vec<f64>,
+}
+
+fn default_prior_tolerance() -> f64 {
+    1e-10
 }
 
 fn default_angle_starts() -> usize {
@@ -111,8 +125,12 @@ fn default_axis_hops() -> usize {
 }
 
 fn default_hop_sizes() -> Vec<f64> {
-    vec![0.01, 0.003, 0.03]
+    vec![1.0, 0.3, 3.0]
 }
+
+/// Axis hop size per mm of RMS nail error (rad/mm), before `hop_sizes` and clamped to
+/// [1e-4, 0.05] rad.
+const HOP_RAD_PER_MM: f64 = 20.0;
 
 impl Default for SolveOptions {
     fn default() -> Self {
@@ -126,11 +144,12 @@ impl Default for SolveOptions {
             stages: Vec::new(),
             restarts: 0,
             restart_sigma: 0.05,
-            accept_rms: 1e-6,
+            accept_rms: 1e-10,
             seed: 1,
             rank_tolerance: 1e-10,
             range_weight: 1e2,
             range_slack: 0.0,
+            prior_tolerance: default_prior_tolerance(),
             angle_starts: default_angle_starts(),
             axis_hops: default_axis_hops(),
             hop_sizes: default_hop_sizes(),
@@ -175,11 +194,17 @@ impl SolveOptions {
                 self.range_slack
             )));
         }
+        if !(self.prior_tolerance >= 0.0 && self.prior_tolerance < 1.0) {
+            return Err(Error::InvalidOptions(format!(
+                "prior-run tolerance must be in [0, 1), got {}",
+                self.prior_tolerance
+            )));
+        }
         if self.hop_sizes.iter().any(|h| !(*h > 0.0 && h.is_finite()))
             || (self.axis_hops > 0 && self.hop_sizes.is_empty())
         {
             return Err(Error::InvalidOptions(
-                "axis hop sizes must be finite and positive (rad), at least one when hopping"
+                "axis hop sizes must be finite and positive, at least one when hopping"
                     .into(),
             ));
         }
@@ -319,6 +344,11 @@ fn attempt(
             // 0.17 mm, plain LM returned 9/9 runs to the truth, with inner iterations 1/9).
             let lm = LmOptions {
                 inner_iterations: if w > 0.0 { opts.lm.inner_iterations } else { 0 },
+                tolerance: if w > 0.0 {
+                    opts.lm.tolerance.max(opts.prior_tolerance)
+                } else {
+                    opts.lm.tolerance
+                },
                 ..opts.lm.clone()
             };
             let (s2, sum) =
@@ -379,8 +409,9 @@ fn random_starts(
 /// points in the ranges per frame, the best kept, so the cost never rises) followed by
 /// another run escapes them. Even on the true model, one LM from mid-range left 2 of 50
 /// frames in such a basin. (2) Minima of the axes themselves, often within 0.01 rad and
-/// 0.2 mm of the subject: a random perturbation of every axis (`hop_sizes` rad, 30 mm per
-/// rad for positions, in turn), angles re-solved as in (1), and a run; kept when it lowers
+/// 0.2 mm of the subject: a random perturbation of every axis (uniform, up to `20 rad/mm`
+/// times the RMS nail error times `hop_sizes` in turn, clamped to [1e-4, 0.05] rad; 30 mm
+/// per rad for positions), angles re-solved as in (1), and a run; kept when it lowers
 /// the cost (up to `axis_hops` tries, each followed by (1) again when it helped).
 /// `observer` sees every iteration (with the number of the hop's run) and may stop the
 /// search; the third value is then true.
@@ -414,7 +445,10 @@ pub fn hop(
             break;
         }
         let c0 = problem.cost(&st, None);
-        let size = opts.hop_sizes[k % opts.hop_sizes.len()];
+        // Measured at the axis minima: the worst axis error is 15-30 rad per mm of the RMS
+        // nail error; the hop is scaled to it.
+        let base = (HOP_RAD_PER_MM * rms(problem, &st).0).clamp(1e-4, 0.05);
+        let size = base * opts.hop_sizes[k % opts.hop_sizes.len()];
         let mut cand = st.clone();
         for (a, free) in cand.axes.iter_mut().zip(&problem.free) {
             if *free {

@@ -105,9 +105,10 @@ pub struct Args {
     /// hops (0: off; default 12).
     #[arg(long, value_name = "N")]
     pub axis_hops: Option<usize>,
-    /// Sizes of the axis perturbations, rad (positions: 30 mm per rad), used in turn
-    /// (default 0.01,0.003,0.03).
-    #[arg(long, value_delimiter = ',', value_name = "RAD,...")]
+    /// Sizes of the axis perturbations, used in turn, as multiples of 20 rad per mm of the
+    /// current RMS nail error (clamped to 1e-4..0.05 rad; positions: 30 mm per rad;
+    /// default 1,0.3,3).
+    #[arg(long, value_delimiter = ',', value_name = "X,...")]
     pub hop_sizes: Vec<f64>,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
