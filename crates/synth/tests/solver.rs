@@ -196,3 +196,24 @@ fn geodesic_acceleration_converges_from_a_perturbed_truth() {
         assert!(a.dir.dot(&b.dir).abs() > 1.0 - 1e-12);
     }
 }
+
+/// Must-show 1 on one subject: from the nominal hand, a generic subject at m = 50 is
+/// recovered to 1e-6 by the default strategy. This subject (support seed 9, as in
+/// `examples/recovery`) ends the prior path at a local minimum (cost 0.1, some frames in a
+/// wrong inverse-kinematics basin, measured in session 3); the basin hopping brings it to
+/// the truth, so this test covers `hop`.
+#[test]
+fn default_strategy_recovers_a_generic_subject_from_the_nominal_hand() {
+    let subj = support::subject(1009, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 50, 2009);
+    let task = support::task(&subj, &q);
+    let opts = SolveOptions::default();
+    let sol = solve(&task, &nominal_hand(), &opts, &mut |_| Control::Continue).unwrap();
+    let (ed, ep) = support::max_errors(&sol, &task);
+    assert!(
+        ed < 1e-6 && ep < 1e-6,
+        "direction {ed:.2e} rad, position {ep:.2e} mm after {} runs",
+        sol.runs.len()
+    );
+    assert!(sol.rms.0 < 1e-9, "{:?}", sol.rms);
+}
