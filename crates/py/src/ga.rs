@@ -125,6 +125,7 @@ pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
     d.set_item("checkpoint", None::<PathBuf>)?;
     d.set_item("resume", false)?;
+    d.set_item("lm_seed", true)?;
     d.set_item("solutions", DEFAULT_SOLUTIONS)?;
     Ok(d)
 }
@@ -429,6 +430,7 @@ struct Setup {
     threads: usize,
     checkpoint: Option<PathBuf>,
     resume: bool,
+    lm_seed: bool,
 }
 
 /// What the worker hands back.
@@ -489,9 +491,15 @@ fn run_ga(
         LmOptions::default(),
         RandomBox::around(&problem),
     );
-    if anatomical.is_some() {
+    if let Some(init) = anatomical {
+        let exact = if s.lm_seed && !s.resume {
+            vec![ga::lm_seed(task, init, opts.seed, stop)?.state]
+        } else {
+            Vec::new()
+        };
         mech = mech
             .with_seeds(vec![reference.state.clone()], s.seed_fraction, s.seed_sigma)
+            .with_exact_seeds(exact)
             .with_prior_schedule(vec![s.prior, s.prior * 1e-2, 0.0]);
     }
     let resume = match (&s.checkpoint, s.resume) {
@@ -614,6 +622,9 @@ fn run_ga(
 ///     are kept, except the limits and the checkpoint cadence, which come from this call).
 /// solutions : int
 ///     How many of the best distinct exact solutions to return as models.
+/// lm_seed : bool
+///     With an anatomical ``init``, first run :func:`solve`'s whole default strategy from it
+///     (with this ``seed``) and put its fit unperturbed into the initial population.
 /// progress : callable, optional
 ///     Called after every generation with a dict (``generation``, ``best_fitness``,
 ///     ``mean_fitness``, ``best_error``, ``archived``, ``seconds``); returning ``True``
@@ -634,7 +645,8 @@ fn run_ga(
     fitness = None, target_fitness = None, stop_at_target = None, local_search = None,
     local_iterations = None, prior = None, seed_fraction = None, seed_sigma = None,
     rot_scale = None, distinct_tolerance = None, checkpoint = None, checkpoint_every = None,
-    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, solutions = None, progress = None
+    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, solutions = None, lm_seed = true,
+    progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_ga(
@@ -668,6 +680,7 @@ pub fn solve_ga(
     checkpoint_seconds: Option<f64>,
     resume: bool,
     solutions: Option<usize>,
+    lm_seed: bool,
     progress: Option<Py<PyAny>>,
 ) -> Result<PyGaResult> {
     let d = hybrid_defaults();
@@ -706,6 +719,7 @@ pub fn solve_ga(
         threads: threads.unwrap_or(0),
         checkpoint,
         resume,
+        lm_seed,
     };
     for (v, what) in [(setup.prior, "prior"), (setup.seed_sigma, "seed_sigma")] {
         if !(v.is_finite() && v >= 0.0) {

@@ -62,9 +62,9 @@ def test_solution_is_consistent_with_the_data(synthetic):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="handsynth-synth at 5da7bf6 (range penalty, inner iterations) does not recover generic "
-    "subjects from the nominal hand (issue 3; Python: rms 1.1e-2 mm, axis direction errors up to "
-    "0.44 rad, from an initialisation at 1.2 mm RMS). Remove this marker when it does.",
+    reason="30 frames is close to the minimal 27, where the default strategy (with basin hopping, "
+    "session 3) recovers about half of the generic subjects (19/20 at 50 frames): this one ends "
+    "at rms 3.5e-3 mm, axes 0.43 rad off (issue 3). Remove this marker when it is recovered.",
 )
 def test_solve_recovers_a_generic_subject(synthetic):
     truth, q, task = synthetic

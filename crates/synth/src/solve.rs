@@ -204,8 +204,7 @@ impl SolveOptions {
             || (self.axis_hops > 0 && self.hop_sizes.is_empty())
         {
             return Err(Error::InvalidOptions(
-                "axis hop sizes must be finite and positive, at least one when hopping"
-                    .into(),
+                "axis hop sizes must be finite and positive, at least one when hopping".into(),
             ));
         }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {

@@ -602,11 +602,13 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     // Solve from the nominal hand.
     let solve_start = Instant::now();
     let mut curve: Vec<(f64, f64)> = Vec::new();
-    let mut solve_opts = SolveOptions::default();
     // Tracked poses carry the tracker's noise (about 0.5 mm here): hopping between axis
     // minima only refits that noise (measured on this demo: 9.4 s -> 60 s, RMS 0.051 ->
     // 0.032 mm, the axes no closer to the truth). The angle hops stay on.
-    solve_opts.axis_hops = 0;
+    let mut solve_opts = SolveOptions {
+        axis_hops: 0,
+        ..SolveOptions::default()
+    };
     if let Some(r) = a.restarts {
         solve_opts.restarts = r;
     }

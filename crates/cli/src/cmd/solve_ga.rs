@@ -16,7 +16,7 @@ use anyhow::{bail, Context};
 use clap::Parser;
 use handsynth_kinematics::{io, nominal_hand, Task, TreeModel, Truth};
 use handsynth_synth::ga::{
-    run, FitnessMode, GaOptions, GaOutcome, GaState, MechanismGa, RandomBox, Variant,
+    lm_seed, run, FitnessMode, GaOptions, GaOutcome, GaState, MechanismGa, RandomBox, Variant,
 };
 use handsynth_synth::init::initialise;
 use handsynth_synth::quality::axis_errors;
@@ -135,6 +135,11 @@ pub struct Args {
     /// polish); 0 disables it. Only with --init nominal or FILE.
     #[arg(long, default_value_t = 1.0)]
     pub prior: f64,
+    /// Do not seed the population with Synthesis I's default LM fit from the --init model
+    /// (by default, with --init nominal or FILE, `solve -S lm`'s whole strategy runs first
+    /// and its result joins the seeds).
+    #[arg(long)]
+    pub no_lm_seed: bool,
     /// Checkpoint file (default OUT/checkpoint.json).
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
@@ -331,6 +336,28 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         axes: reference.state.axes.clone(),
         weight: a.prior,
     });
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    // Synthesis I's whole default strategy (prior path, basin hopping) from the anatomical
+    // model, with this run's seed: its fit joins the seeds, so the GA starts from the best
+    // that LM finds (a resumed run already has its population).
+    let mut exact = Vec::new();
+    if let (Some(init), false, false) = (anatomical.as_ref(), a.no_lm_seed, a.resume) {
+        eprintln!("seeding: Synthesis I's default LM strategy from the --init model");
+        match lm_seed(&task, init, a.seed, &stop) {
+            Ok(sol) => {
+                eprintln!(
+                    "seeding: LM fit at RMS {:.3e} mm in {:.1} s",
+                    sol.rms.0, sol.seconds
+                );
+                exact.push(sol.state);
+            }
+            Err(e) => eprintln!("warning: the LM seed failed ({e}); the GA starts without it"),
+        }
+    }
     let mut ga = MechanismGa::new(
         &problem,
         prior.as_ref(),
@@ -340,6 +367,7 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     if anatomical.is_some() {
         ga = ga
             .with_seeds(vec![reference.state.clone()], 0.5, 0.02)
+            .with_exact_seeds(exact)
             .with_prior_schedule(vec![a.prior, a.prior * 1e-2, 0.0]);
     }
     let opts = GaOptions {
@@ -382,11 +410,6 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     } else {
         None
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
-    }
     let threads = a.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -374,6 +374,7 @@ def solve_ga(
     checkpoint_seconds: Optional[float] = _GA["checkpoint_seconds"],
     resume: bool = _GA["resume"],
     solutions: int = _GA["solutions"],
+    lm_seed: bool = _GA["lm_seed"],
     progress: Optional[GaProgressCallback] = None,
 ) -> GaResult:
     return _native.solve_ga(
@@ -406,6 +407,7 @@ def solve_ga(
         checkpoint_seconds=checkpoint_seconds,
         resume=resume,
         solutions=solutions,
+        lm_seed=lm_seed,
         progress=progress,
     )
 

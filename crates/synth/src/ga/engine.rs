@@ -345,7 +345,10 @@ fn initial_state<P: GaProblem + ?Sized>(p: &P, o: &GaOptions) -> GaState {
         .par_iter()
         .map(|&(i, k)| {
             let mut rng = stream(o.seed, 0, i as u64, PURPOSE_INIT, k as u64);
-            evaluate(p, o, p.random_individual(&mut rng))
+            let x = p
+                .initial_individual(i, k)
+                .unwrap_or_else(|| p.random_individual(&mut rng));
+            evaluate(p, o, x)
         })
         .collect();
     let mut islands: Vec<Vec<Individual>> = inds.chunks(o.population).map(|c| c.to_vec()).collect();

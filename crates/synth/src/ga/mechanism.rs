@@ -49,6 +49,36 @@ impl RandomBox {
     }
 }
 
+/// Synthesis I's whole default strategy ([`crate::solve`]: prior path, basin hopping) from
+/// the anatomical model `init` with hop seed `seed`, as an exact seed for the GA
+/// ([`MechanismGa::with_exact_seeds`]): the GA then starts from the best a local strategy
+/// finds. `stop` ends it early (the best so far is returned). The state's range-penalty
+/// offsets are dropped (the GA's problem has none).
+pub fn lm_seed(
+    task: &handsynth_kinematics::Task,
+    init: &handsynth_kinematics::TreeModel,
+    seed: u64,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<crate::Solution, crate::Error> {
+    let so = crate::SolveOptions {
+        seed,
+        ..crate::SolveOptions::default()
+    };
+    let mut sol = crate::solve(task, init, &so, &mut |_| {
+        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+            Control::Stop
+        } else {
+            Control::Continue
+        }
+    })?;
+    sol.state.offsets.clear();
+    Ok(sol)
+}
+
+/// Error (½ Σ r², mm²) at or below which an individual counts as exact (the default target
+/// fitness, 1e12, is an error of 1e-12) and its local search runs without the prior.
+const EXACT_ERROR: f64 = 1e-12;
+
 /// The synthesis problem for the GA.
 pub struct MechanismGa<'a> {
     problem: &'a Problem,
@@ -59,6 +89,7 @@ pub struct MechanismGa<'a> {
     lm: LmOptions,
     bounds: RandomBox,
     seeds: Vec<State>,
+    exact_seeds: Vec<State>,
     seed_fraction: f64,
     seed_sigma: f64,
     prior_schedule: Vec<f64>,
@@ -83,6 +114,7 @@ impl<'a> MechanismGa<'a> {
             lm,
             bounds,
             seeds: Vec::new(),
+            exact_seeds: Vec::new(),
             seed_fraction: 0.0,
             seed_sigma: 0.0,
             prior_schedule: Vec::new(),
@@ -105,6 +137,13 @@ impl<'a> MechanismGa<'a> {
         self.seeds = seeds;
         self.seed_fraction = fraction.clamp(0.0, 1.0);
         self.seed_sigma = sigma;
+        self
+    }
+
+    /// Individuals placed unperturbed at the head of island 0's initial population (e.g.
+    /// Synthesis I's fit), so the search starts from the best a local strategy found.
+    pub fn with_exact_seeds(mut self, seeds: Vec<State>) -> Self {
+        self.exact_seeds = seeds;
         self
     }
 
@@ -209,6 +248,12 @@ impl GaProblem for MechanismGa<'_> {
         c
     }
 
+    fn initial_individual(&self, island: usize, k: usize) -> Option<Vec<f64>> {
+        (island == 0)
+            .then(|| self.exact_seeds.get(k).map(|s| self.encode(s)))
+            .flatten()
+    }
+
     fn random_individual(&self, rng: &mut ChaCha8Rng) -> Vec<f64> {
         if !self.seeds.is_empty() && rng.random::<f64>() < self.seed_fraction {
             let s = &self.seeds[rng.random_range(0..self.seeds.len())];
@@ -234,6 +279,24 @@ impl GaProblem for MechanismGa<'_> {
     /// everything, `max_iterations` in all.
     fn local_search(&self, x: &mut Vec<f64>, max_iterations: usize) -> f64 {
         let mut st = self.decode(x);
+        // A (nearly) exact solution is at a global minimum of the error: a polish with the
+        // prior on could only move it away, so it only gets a prior-free run.
+        let e0 = self.problem.data_cost(&st).0;
+        if e0 <= EXACT_ERROR {
+            let opts = LmOptions {
+                max_iterations: max_iterations.max(1),
+                ..self.lm.clone()
+            };
+            if let Ok((s, sum)) =
+                levenberg_marquardt(self.problem, st, None, &opts, &mut |_| Control::Continue)
+            {
+                if sum.final_cost <= e0 {
+                    *x = self.encode(&s);
+                    return sum.final_cost;
+                }
+            }
+            return e0;
+        }
         let n_angles = (max_iterations / 4).clamp(1, 10);
         let ao = LmOptions {
             max_iterations: n_angles,

@@ -19,7 +19,7 @@ mod state;
 
 pub use archive::{Archive, ArchivedSolution};
 pub use engine::{run, GaObserver, GaOutcome, GaTermination};
-pub use mechanism::{MechanismGa, RandomBox};
+pub use mechanism::{lm_seed, MechanismGa, RandomBox};
 pub use options::{FitnessMode, GaOptions, Variant};
 pub use state::{GaState, GenerationStats, Individual, CHECKPOINT_SCHEMA};
 
@@ -39,6 +39,13 @@ pub trait GaProblem: Sync {
 
     /// A random individual (the initial population).
     fn random_individual(&self, rng: &mut ChaCha8Rng) -> Vec<f64>;
+
+    /// A given individual for slot `k` of island `island`'s initial population, used
+    /// instead of a random one (default: none).
+    fn initial_individual(&self, island: usize, k: usize) -> Option<Vec<f64>> {
+        let _ = (island, k);
+        None
+    }
 
     /// The summed error of eq. (5.7); 0 at an exact solution.
     fn error(&self, x: &[f64]) -> f64;
