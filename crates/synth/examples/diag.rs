@@ -114,15 +114,7 @@ fn main() {
             pick.join(" ")
         );
     }
-    let tr = task.truth.as_ref().unwrap();
-    let truth_axes = handsynth_kinematics::axes_at(&tr.model, &tr.angles[0]);
-    let errs = handsynth_synth::quality::axis_errors(
-        &sol.problem.model.qualified_joint_names(),
-        &sol.state.lines(),
-        &sol.state.axes.iter().map(|a| a.point).collect::<Vec<_>>(),
-        &truth_axes,
-    );
-    for e in &errs {
+    for e in &support::axis_errors(&sol, &task) {
         println!(
             "{:>24} dir {:.2e} pos {:.2e}",
             e.joint, e.direction, e.position

@@ -573,19 +573,7 @@ impl Problem {
     /// the observed branches.
     pub fn frame_residuals(&self, st: &State) -> Vec<(f64, f64)> {
         (0..self.n_frames - 1)
-            .map(|f| {
-                let (mut t, mut a, mut n) = (0.0, 0.0, 0);
-                for k in 0..self.n_branches() {
-                    if let Some(b) = self.block(st, f, k, false) {
-                        t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
-                        a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
-                            / (self.rot_scale * self.rot_scale);
-                        n += 1;
-                    }
-                }
-                let n = n.max(1) as f64;
-                ((t / n).sqrt(), (a / n).sqrt())
-            })
+            .map(|f| self.rms_of((0..self.n_branches()).map(|k| (f, k)), st))
             .collect()
     }
 
@@ -593,20 +581,23 @@ impl Problem {
     /// where it is observed (`(0, 0)` for an inactive branch): which finger does not fit.
     pub fn branch_rms(&self, st: &State) -> Vec<(f64, f64)> {
         (0..self.n_branches())
-            .map(|k| {
-                let (mut t, mut a, mut n) = (0.0, 0.0, 0usize);
-                for f in 0..self.n_frames - 1 {
-                    if let Some(b) = self.block(st, f, k, false) {
-                        t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
-                        a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
-                            / (self.rot_scale * self.rot_scale);
-                        n += 1;
-                    }
-                }
-                let n = n.max(1) as f64;
-                ((t / n).sqrt(), (a / n).sqrt())
-            })
+            .map(|k| self.rms_of((0..self.n_frames - 1).map(|f| (f, k)), st))
             .collect()
+    }
+
+    /// RMS position and rotation error over the observed blocks `(frame, branch)` of `blocks`.
+    fn rms_of(&self, blocks: impl Iterator<Item = (usize, usize)>, st: &State) -> (f64, f64) {
+        let (mut t, mut a, mut n) = (0.0, 0.0, 0usize);
+        for (f, k) in blocks {
+            if let Some(b) = self.block(st, f, k, false) {
+                t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
+                a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
+                    / (self.rot_scale * self.rot_scale);
+                n += 1;
+            }
+        }
+        let n = n.max(1) as f64;
+        ((t / n).sqrt(), (a / n).sqrt())
     }
 
     /// The residual of the prior on axis `i` (6 values) and its derivatives `[a][row]`.

@@ -167,17 +167,25 @@ pub fn in_camera(t: &Task, seed: u64) -> Task {
     out
 }
 
-/// Recovery check: max direction (rad) and position (mm) error of the solution's axes
-/// against the truth at frame 1.
-pub fn max_errors(sol: &handsynth_synth::Solution, t: &Task) -> (f64, f64) {
+/// Every axis's error against the truth at frame 1.
+pub fn axis_errors(
+    sol: &handsynth_synth::Solution,
+    t: &Task,
+) -> Vec<handsynth_synth::quality::AxisError> {
     let tr = t.truth.as_ref().expect("truth");
     let truth_axes = handsynth_kinematics::axes_at(&tr.model, &tr.angles[0]);
-    let errs = handsynth_synth::quality::axis_errors(
+    handsynth_synth::quality::axis_errors(
         &sol.problem.model.qualified_joint_names(),
         &sol.state.lines(),
         &sol.state.axes.iter().map(|a| a.point).collect::<Vec<_>>(),
         &truth_axes,
-    );
+    )
+}
+
+/// Recovery check: max direction (rad) and position (mm) error of the solution's axes
+/// against the truth at frame 1.
+pub fn max_errors(sol: &handsynth_synth::Solution, t: &Task) -> (f64, f64) {
+    let errs = axis_errors(sol, t);
     (
         errs.iter().map(|e| e.direction).fold(0.0, f64::max),
         errs.iter().map(|e| e.position).fold(0.0, f64::max),
