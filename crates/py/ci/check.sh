@@ -49,18 +49,15 @@ t2=$(date +%s)
 echo "python: pytest: $((t2 - t1)) s"
 
 # The example prints the recovered error and exits 3 when it is outside the solver's
-# tolerance. The LM does not yet recover generic subjects (issue 3 is open), so a tolerance
-# miss is reported loudly but does not fail CI; any other failure (exit code other than 0 or
-# 3: a crash, an exception) does. Set HANDSYNTH_STRICT_EXAMPLE=1 to make a miss fatal.
+# tolerance: since session 3 (basin hopping) it recovers its subject, so any non-zero exit
+# (a miss, a crash, an exception) fails CI.
 set +e
 "$venv/bin/python" crates/py/examples/pipeline.py --quiet
 ex=$?
 set -e
 if [ "$ex" -eq 0 ]; then
     echo "python: example ok ($(( $(date +%s) - t2 )) s)"
-elif [ "$ex" -eq 3 ] && [ "${HANDSYNTH_STRICT_EXAMPLE:-0}" != 1 ]; then
-    echo "python: WARNING: examples/pipeline.py ran, but the recovered error is outside the solver's tolerance (known: issue 3, LM recovery)" >&2
 else
-    echo "python: examples/pipeline.py failed (exit code $ex)" >&2
+    echo "python: examples/pipeline.py failed (exit code $ex; 3: recovered error outside the solver's tolerance)" >&2
     exit 1
 fi

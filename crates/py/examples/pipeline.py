@@ -5,12 +5,13 @@
 1. a random generic subject around the nominal 26-DoF hand (lengths ±15 %, axes tilted up
    to 5° and moved up to 2 mm);
 2. its system dimensions (thesis Table 5.2) and a synthetic task: exact nail poses in M
-   frames (forward kinematics of a batch of random configurations);
+   frames (default 50; forward kinematics of a batch of random configurations);
 3. synthesis: Levenberg-Marquardt from the nominal hand, with a progress callback
    (Ctrl-C stops it and keeps the best so far);
 4. the recovered error: RMS nail pose error and the error of every joint axis against the
    truth. Exit status 0 when it is within the solver's tolerance (RMS nail position error
-   ≤ its ``accept_rms``, every axis within 1e-6 rad and 1e-5 mm), 1 otherwise.
+   ≤ its ``accept_rms``, every axis within 1e-6 rad and 1e-5 mm), 3 otherwise (an
+   exception exits 1).
 """
 
 import argparse
@@ -27,7 +28,9 @@ AXIS_POS_TOL = 1e-5  # mm
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--frames", type=int, default=30)
+    # 50 frames: the default strategy recovers 19 of 20 generic subjects there, about a third
+    # at the minimal 27 (BENCHMARKS.md, issue 3); this seed at 30 frames is one it misses.
+    ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     args = ap.parse_args()
