@@ -364,6 +364,7 @@ impl Problem {
         let gt = |f: usize| grad.map_or(&n.frames[f].gt, |g| &g.1[f]);
         let nl = n.u.nrows();
         let r = self.n_joints();
+        let nz = self.coupling_pattern();
         let elim: Vec<_> = n
             .frames
             .par_iter()
@@ -376,7 +377,7 @@ impl Problem {
                 }
                 let ch = vd.cholesky()?;
                 let y = ch.solve(&fs.w.transpose());
-                let z = &fs.w * &y;
+                let z = sparse_product(&fs.w, &y, &nz);
                 let zg = &fs.w * ch.solve(gt(f));
                 Some((ch, z, zg))
             })
@@ -1057,6 +1058,28 @@ impl Problem {
     }
 }
 
+/// `W Y` for the symmetric product `W V⁻¹ Wᵀ` (`y = V⁻¹ Wᵀ`), using that row `p` of a frame's
+/// coupling block `W` can be non-zero only in the angle columns `nz[p]`
+/// ([`Problem::coupling_pattern`]): an axis of one finger couples with that finger's chain
+/// (wrist and own joints, about 8 of 26), so this costs about a third of the dense product,
+/// and half of that again by symmetry.
+fn sparse_product(w: &DMatrix<f64>, y: &DMatrix<f64>, nz: &[Vec<usize>]) -> DMatrix<f64> {
+    let nl = w.nrows();
+    let mut z = DMatrix::<f64>::zeros(nl, nl);
+    for (p, cols) in nz.iter().enumerate() {
+        for q in p..nl {
+            let yq = y.column(q);
+            let mut acc = 0.0;
+            for &c in cols {
+                acc += w[(p, c)] * yq[c];
+            }
+            z[(p, q)] = acc;
+            z[(q, p)] = acc;
+        }
+    }
+    z
+}
+
 fn dot6(a: &[f64; 6], b: &[f64; 6]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
 }
@@ -1275,6 +1298,32 @@ pub fn levenberg_marquardt(
 }
 
 impl Problem {
+    /// Per row of a frame's coupling block `W` (4 per free axis, then the range penalty's
+    /// frame-1 angles): the angle columns where it can be non-zero. An axis couples with
+    /// the angles of every chain it belongs to; a frame-1 angle `c_i` with angle `i` only.
+    pub(crate) fn coupling_pattern(&self) -> Vec<Vec<usize>> {
+        let r = self.n_joints();
+        let nf = 4 * self.n_free();
+        let mut nz = vec![Vec::new(); self.n_global()];
+        for j in 0..r {
+            let Some(ac) = self.axis_col[j] else { continue };
+            let mut cols = vec![false; r];
+            for chain in self.chains.iter().filter(|c| c.contains(&j)) {
+                for &c in chain {
+                    cols[c] = true;
+                }
+            }
+            let list: Vec<usize> = (0..r).filter(|&c| cols[c]).collect();
+            for a in 0..4 {
+                nz[4 * ac + a] = list.clone();
+            }
+        }
+        for i in 0..self.n_offsets() {
+            nz[nf + i] = vec![i];
+        }
+        nz
+    }
+
     /// The reduced (Schur) matrix `U − Σ_j W_j V_j⁻¹ W_jᵀ` without damping (the per-frame
     /// blocks get a 1e-12 relative regularisation so that a frame whose angles are not all
     /// observed can still be eliminated).

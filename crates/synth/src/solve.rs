@@ -128,6 +128,13 @@ fn default_hop_sizes() -> Vec<f64> {
     vec![1.0, 0.3, 3.0]
 }
 
+/// RMS nail error (mm) under which an axis hop counts as finishing a convergence
+/// ([`hop`]), with its own budget of `FINISHING_HOPS`.
+const NEAR_EXACT_RMS: f64 = 1e-6;
+
+/// Hops allowed from near-exact fits, besides `axis_hops`.
+const FINISHING_HOPS: usize = 20;
+
 /// Axis hop size per mm of RMS nail error (rad/mm), before `hop_sizes` and clamped to
 /// [1e-4, 0.05] rad.
 const HOP_RAD_PER_MM: f64 = 20.0;
@@ -439,9 +446,23 @@ pub fn hop(
         return Ok((st, h.runs, false));
     }
     let mut st = h.angle_rounds(st)?;
-    for k in 0..opts.axis_hops {
+    // Hops from a near-exact fit (RMS ≤ 1e-6 mm) finish a convergence that the nearly
+    // singular Jacobian of a (nearly) square system makes slow; they have their own budget.
+    let (mut hops, mut finishing) = (0, 0);
+    for k in 0.. {
         if h.done(&st) || h.stopped {
             break;
+        }
+        if rms(problem, &st).0 <= NEAR_EXACT_RMS {
+            if finishing >= FINISHING_HOPS || opts.axis_hops == 0 {
+                break;
+            }
+            finishing += 1;
+        } else {
+            if hops >= opts.axis_hops {
+                break;
+            }
+            hops += 1;
         }
         let c0 = problem.cost(&st, None);
         // Measured at the axis minima: the worst axis error is 15-30 rad per mm of the RMS
