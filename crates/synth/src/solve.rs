@@ -77,9 +77,9 @@ pub struct SolveOptions {
     /// Standard deviation of the restart perturbation, rad.
     pub restart_sigma: f64,
     /// RMS nail position error (mm) below which a run is accepted without restarts or
-    /// hops. Default 1e-10: at the minimal number of frames the Jacobian is nearly singular,
-    /// and a fit at 1e-7 mm RMS was measured 1e-3 rad away from the subject (the hops' fresh
-    /// runs finish the convergence).
+    /// hops. Default 1e-12: at the minimal number of frames the Jacobian is nearly singular,
+    /// and fits at 1e-7 and 2e-11 mm RMS were measured 1e-3 rad and 4.5e-6 mm away from the
+    /// subject (the hops' fresh runs finish the convergence; exact fits end near 5e-14 mm).
     pub accept_rms: f64,
     /// Seed of the restart perturbations.
     pub seed: u64,
@@ -151,7 +151,7 @@ impl Default for SolveOptions {
             stages: Vec::new(),
             restarts: 0,
             restart_sigma: 0.05,
-            accept_rms: 1e-10,
+            accept_rms: 1e-12,
             seed: 1,
             rank_tolerance: 1e-10,
             range_weight: 1e2,

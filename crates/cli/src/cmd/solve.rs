@@ -27,7 +27,7 @@ mountings, angles of every frame), then LM runs with a prior toward the initial 
 step by step (weights 1, 0.1, 0.01, 0.001, 0.0001, 0; --prior), inner iterations that \
 re-optimise every frame's angles after each step (--inner), a joint-range penalty on the \
 absolute angles the relative ones imply (--range-weight), then, while the fit is not exact \
-(RMS above 1e-10 mm), basin hopping: every frame's angles re-solved with the axes held from \
+(RMS above 1e-12 mm), basin hopping: every frame's angles re-solved with the axes held from \
 --angle-starts random points in the joint ranges, the best kept, and another run, while that \
 helps; then --axis-hops random perturbations of all axes (sized by the RMS error, \
 --hop-sizes), each followed by the same re-solve and a run, kept when the cost drops. With \
