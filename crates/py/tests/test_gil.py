@@ -49,7 +49,7 @@ def test_solve_ga_releases_the_gil():
     truth = hs.random_subject(hs.nominal_hand(), seed=5).select_branches(["index", "middle"])
     task = hs.generate_task(truth, poses=45, seed=5)
     seconds, share = python_activity_during(
-        lambda: hs.solve_ga(task, seed=1, generations=2, population=6, local_iterations=10,
+        lambda: hs.solve_ga(task, seed=1, generations=10, population=8, local_iterations=10,
                             stop_at_target=False, threads=1, checkpoint_seconds=None)
     )
     assert seconds > 0.2, f"solve_ga too short ({seconds:.3f} s) to tell"
