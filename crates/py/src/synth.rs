@@ -317,8 +317,9 @@ fn progress_dict<'py>(
 
 /// Fits the joint axes of ``model`` (its topology; its axes as the starting point) to the
 /// nail poses of ``task`` by Levenberg-Marquardt (thesis chapters 4-5): initialisation by
-/// inverse kinematics, a prior toward the initial axes relaxed step by step, then restarts
-/// from perturbed angles while the fit is poor.
+/// inverse kinematics, a prior toward the initial axes relaxed step by step, then basin
+/// hopping (every frame's angles re-solved from random starts, then random perturbations of
+/// the axes) while the fit is not exact, and optional restarts from perturbed angles.
 ///
 /// Parameters
 /// ----------
