@@ -449,6 +449,32 @@ pub(crate) fn rim_contrast(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
     sample(super::OUTSIDE_SCALE) - sample(super::INSIDE_SCALE)
 }
 
+/// A stricter contrast for the thesis mode: the median of the light border (samples just
+/// outside the outline) minus the 90th percentile of the samples just inside it (16 per side,
+/// at [`super::INSIDE_SCALE`] of the way from the centre). A dark square scores its contrast;
+/// a quad that takes in part of the white border (two corners of the black square and two of
+/// the white one around it) has light samples inside along two sides and scores about zero,
+/// where the median test of [`rim_contrast`] still passes it.
+pub fn rim_contrast_strict(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
+    let c = q.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / 4.0;
+    let sample = |scale: f64| {
+        let mut v: Vec<f32> = Vec::with_capacity(64);
+        for k in 0..4 {
+            let (a, b) = (q[k].coords, q[(k + 1) % 4].coords);
+            for s in 0..16 {
+                let t = (s as f64 + 0.5) / 16.0;
+                let p = c + (a + (b - a) * t - c) * scale;
+                v.push(img.sample_bilinear(p.x, p.y));
+            }
+        }
+        v.sort_by(f32::total_cmp);
+        v
+    };
+    let outside = sample(super::OUTSIDE_SCALE);
+    let inside = sample(super::INSIDE_SCALE);
+    outside[outside.len() / 2] - inside[inside.len() * 9 / 10]
+}
+
 /// The contour detector.
 pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptions) -> Vec<Quad> {
     detect_explained(img, camera, o, None, &mut None)

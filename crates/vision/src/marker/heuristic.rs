@@ -10,13 +10,21 @@
 //!   instead of its 8 orderings, and pairs farther apart than any accepted side can be
 //!   (a side is below half the perimeter, which the area and roundness bounds cap) are
 //!   pruned; neither changes which sets pass.
-//! * The best [`THESIS_BEST`] sets that share no point are kept, and each must pass the same
-//!   dark-inside/light-outside contrast test as the contour mode (Alg. 1 has none, and
-//!   without it the white square around each marker competes with the black one).
+//! * The best [`THESIS_BEST`] sets that share no point are kept, and each must be a dark
+//!   square on a light border all round ([`rim_contrast_strict`]; Alg. 1 has no such test). Without it the white square around each marker competes with the black one, and
+//!   a set of two black-square and two white-square corners of one foreshortened marker is
+//!   squarer than the black square itself, so it outranks it and uses up its points; such a
+//!   set has two sides that run inside the white border, with light on both sides.
+//! * The area bounds (50² and 150² px²) are the thesis's, for its camera and marker size;
+//!   [`DetectorOptions::thesis_area_px2`] changes them for other set-ups (a marker of side
+//!   `s` px facing the camera has area `s²`, tilted by θ about `s² cos θ`).
 
 use nalgebra::Point2;
 
-use super::{contour::rim_contrast, DetectorOptions, Quad};
+use super::{
+    contour::{refine_by_edges, rim_contrast, rim_contrast_strict},
+    DetectorOptions, Quad,
+};
 use crate::harris::{detect_corners, refine_subpixel, HarrisOptions};
 use crate::{Camera, GrayImage};
 
@@ -44,8 +52,14 @@ fn interior_angle(prev: Point2<f64>, at: Point2<f64>, next: Point2<f64>) -> f64 
         .acos()
 }
 
-/// Alg. 1's tests and fitness for an ordered 4-point set; `None` when rejected.
+/// Alg. 1's tests and fitness for an ordered 4-point set with the thesis's area bounds;
+/// `None` when rejected.
 pub fn fitness(m: &[Point2<f64>; 4]) -> Option<f64> {
+    fitness_with_area(m, [MIN_AREA_PX2, MAX_AREA_PX2])
+}
+
+/// Alg. 1's tests and fitness with the area bounds `area_px2` (`[min, max]`, px²).
+pub fn fitness_with_area(m: &[Point2<f64>; 4], area_px2: [f64; 2]) -> Option<f64> {
     let l: Vec<f64> = (0..4).map(|i| (m[(i + 1) % 4] - m[i]).norm()).collect();
     let ang: Vec<f64> = (0..4)
         .map(|i| interior_angle(m[(i + 3) % 4], m[i], m[(i + 1) % 4]))
@@ -64,7 +78,7 @@ pub fn fitness(m: &[Point2<f64>; 4]) -> Option<f64> {
         * (0..4)
             .map(|i| m[i].x * m[(i + 1) % 4].y - m[(i + 1) % 4].x * m[i].y)
             .sum::<f64>();
-    if !(MIN_AREA_PX2..=MAX_AREA_PX2).contains(&area) {
+    if !(area_px2[0]..=area_px2[1]).contains(&area) {
         return None;
     }
     let roundness = 4.0 * std::f64::consts::PI * area / (perimeter * perimeter);
@@ -95,15 +109,17 @@ pub fn points_of_interest(img: &GrayImage) -> Vec<Point2<f64>> {
 }
 
 /// Enumerates 4-point sets of `pts` and returns the best [`THESIS_BEST`] disjoint ones that
-/// pass Alg. 1 (and the contrast test), best first, with the number of sets evaluated.
+/// pass Alg. 1 with the area bounds `area_px2` (and the per-side contrast test), best first,
+/// with the number of sets evaluated.
 pub fn best_sets(
     img: &GrayImage,
     pts: &[Point2<f64>],
     min_contrast: f32,
+    area_px2: [f64; 2],
 ) -> (Vec<([usize; 4], f64)>, u64) {
     let p = pts.len();
     // A side is shorter than half the perimeter, and perimeter² ≤ 4π·area_max/roundness_min.
-    let max_side = 0.5 * (4.0 * std::f64::consts::PI * MAX_AREA_PX2 / MIN_ROUNDNESS).sqrt();
+    let max_side = 0.5 * (4.0 * std::f64::consts::PI * area_px2[1].max(0.0) / MIN_ROUNDNESS).sqrt();
     let near = |i: usize, j: usize| (pts[i] - pts[j]).norm() <= max_side;
     let mut found: Vec<([usize; 4], f64)> = Vec::new();
     let mut evaluated = 0u64;
@@ -125,7 +141,7 @@ pub fn best_sets(
                     if !convex_cw(&m) {
                         continue;
                     }
-                    if let Some(f) = fitness(&m) {
+                    if let Some(f) = fitness_with_area(&m, area_px2) {
                         found.push(([a, b, c, d], f));
                     }
                 }
@@ -143,7 +159,7 @@ pub fn best_sets(
             continue;
         }
         let q = idx.map(|i| pts[i]);
-        if rim_contrast(img, &q) < min_contrast {
+        if rim_contrast_strict(img, &q) < min_contrast {
             continue;
         }
         for &i in &idx {
@@ -155,10 +171,13 @@ pub fn best_sets(
 }
 
 /// The thesis-mode detector: Alg. 1 on Harris points, corners refined by
-/// [`refine_subpixel`].
-pub(crate) fn detect(img: &GrayImage, _camera: Option<&Camera>, o: &DetectorOptions) -> Vec<Quad> {
+/// [`refine_subpixel`] and then, where every side has a clear edge, to the intersections of
+/// lines fitted to the sub-pixel edge points (as the contour mode does; in undistorted
+/// pixels when `camera` is given). The Harris refinement alone leaves the corners of steeply
+/// tilted markers 2-3 px off (the corner response of an acute corner is not at its tip).
+pub(crate) fn detect(img: &GrayImage, camera: Option<&Camera>, o: &DetectorOptions) -> Vec<Quad> {
     let pts = points_of_interest(img);
-    let (best, _) = best_sets(img, &pts, o.min_contrast);
+    let (best, _) = best_sets(img, &pts, o.min_contrast, o.thesis_area_px2);
     best.into_iter()
         .map(|(idx, _)| {
             let rough = idx.map(|i| pts[i]);
@@ -166,7 +185,8 @@ pub(crate) fn detect(img: &GrayImage, _camera: Option<&Camera>, o: &DetectorOpti
                 .map(|k| (rough[(k + 1) % 4] - rough[k]).norm())
                 .fold(f64::INFINITY, f64::min);
             let hw = ((0.08 * side) as usize).clamp(2, 6);
-            let corners = rough.map(|p| refine_subpixel(img, p, hw));
+            let harris = rough.map(|p| refine_subpixel(img, p, hw));
+            let corners = refine_by_edges(img, &harris, camera).unwrap_or(harris);
             Quad {
                 contrast: rim_contrast(img, &corners),
                 corners_px: corners,

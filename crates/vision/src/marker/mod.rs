@@ -55,6 +55,9 @@ pub struct DetectorOptions {
     /// The contour mode thresholds and traces an image averaged over `n x n` blocks (1..=4;
     /// the sides are then refined on the full image). 1 = full resolution.
     pub decimation: usize,
+    /// The thesis mode's area bounds `[min, max]`, px² (thesis Alg. 1: 50² and 150², for its
+    /// camera and markers).
+    pub thesis_area_px2: [f64; 2],
 }
 
 impl Default for DetectorOptions {
@@ -69,6 +72,7 @@ impl Default for DetectorOptions {
             max_side_deviation: 0.06,
             min_contrast: 0.12,
             decimation: 2,
+            thesis_area_px2: [heuristic::MIN_AREA_PX2, heuristic::MAX_AREA_PX2],
         }
     }
 }

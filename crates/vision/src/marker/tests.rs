@@ -118,3 +118,63 @@ fn wrong_image_size_is_refused() {
         Err(Error::ImageSize { .. })
     ));
 }
+
+/// The bench scene (~60 px markers tilted up to 50°): with Alg. 1's area bounds moved down to
+/// this camera's markers, the thesis mode returns the black squares themselves, not sets of
+/// two black-square and two white-square corners of one marker (which the strict contrast
+/// test refuses), with corners refined to the edges.
+#[test]
+fn thesis_mode_with_area_for_the_camera_finds_tilted_markers() {
+    let cam = flea2_camera();
+    let d = DetectorOptions {
+        mode: MarkerMode::Thesis,
+        thesis_area_px2: [30.0 * 30.0, heuristic::MAX_AREA_PX2],
+        ..DetectorOptions::default()
+    };
+    let (mut found, mut worst) = (0, 0.0f64);
+    for frame in 0..3 {
+        let specs = hand_scene(1, frame * 5, 50.0);
+        let o = RenderOptions {
+            clutter: 0,
+            ..opts(frame as u64)
+        };
+        let img = render(&cam, &specs, &o);
+        let quads = detect_quads(&img, Some(&cam), &d);
+        for e in match_errors(&specs, &quads, &cam).into_iter().flatten() {
+            found += 1;
+            worst = worst.max(e);
+        }
+        // Every returned quad is a marker's black square.
+        assert!(
+            quads.len() <= specs.len(),
+            "frame {frame}: {} quads",
+            quads.len()
+        );
+    }
+    assert!(found >= 14, "thesis mode found {found}/15");
+    assert!(worst < 1.5, "worst corner error {worst} px");
+}
+
+#[test]
+fn strict_contrast_refuses_a_quad_mixing_black_and_white_corners() {
+    let cam = flea2_camera();
+    let spec = hand_scene(1, 0, 0.0).swap_remove(1);
+    let o = RenderOptions {
+        clutter: 0,
+        ..opts(1)
+    };
+    let img = render(&cam, std::slice::from_ref(&spec), &o);
+    let black = spec.corners_px(&cam).expect("in view");
+    let white = MarkerSpec::plain(spec.camera_from_marker, 1.5 * spec.side_mm)
+        .corners_px(&cam)
+        .expect("in view");
+    let d = DetectorOptions::default();
+    assert!(contour::rim_contrast_strict(&img, &black) > d.min_contrast);
+    // Two corners of the black square and the two opposite corners of the white one.
+    let mixed = [black[0], black[1], white[2], white[3]];
+    assert!(
+        contour::rim_contrast_strict(&img, &mixed) < d.min_contrast,
+        "mixed quad contrast {}",
+        contour::rim_contrast_strict(&img, &mixed)
+    );
+}
