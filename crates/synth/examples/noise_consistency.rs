@@ -1,5 +1,6 @@
 //! Issue 3, must-show 2: with pose noise, are the actual axis errors consistent with the
-//! predicted standard deviations (inverse of `JᵀJ` times the residual variance)?
+//! predicted standard deviations (`quality::identifiability`: the sandwich covariance with
+//! the noise shared through the first frame's poses)?
 //!
 //! `cargo run --release -p handsynth-synth --example noise_consistency -- [M] [SUBJECTS]
 //! [SIGMA_MM] [SIGMA_DEG]`
@@ -10,7 +11,9 @@
 //! started AT THE TRUTH, so that what is measured is the statistics of the least-squares
 //! minimum, not the basin (recovery from the nominal hand is measured by the `recovery`
 //! example). Prints the RMS over all axes and subjects of the actual direction and position
-//! errors and of the predicted standard deviations, and their ratio.
+//! errors and of the predicted standard deviations, and their ratio, for σ² estimated from
+//! the residual (not possible where the system is square, m = 27) and for σ given (the
+//! simulated noise level).
 #![allow(clippy::unwrap_used)] // examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]
 mod support;
@@ -19,7 +22,7 @@ use handsynth_dualquat::nalgebra::{UnitQuaternion, Vector3};
 use handsynth_dualquat::DualQuat;
 use handsynth_kinematics::nominal_hand;
 use handsynth_synth::init::state_from_model;
-use handsynth_synth::quality::{axis_errors, identifiability};
+use handsynth_synth::quality::{axis_errors, identifiability_with, Identifiability};
 use handsynth_synth::{levenberg_marquardt, Control, LmOptions, Problem};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -32,7 +35,8 @@ fn main() {
     let sr_deg: f64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0.2);
     let sr = sr_deg.to_radians();
     let ell = st_mm / sr;
-    let (mut ed, mut sd, mut ep, mut sp) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // Per noise source (estimated, given): actual and predicted, direction and position.
+    let mut acc: [[Vec<f64>; 4]; 2] = Default::default();
     let mut failed = 0;
     for s in 0..n {
         let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
@@ -67,7 +71,10 @@ fn main() {
             Control::Continue
         })
         .unwrap();
-        let id = identifiability(&problem, &st, 1e-10);
+        let ids = [
+            identifiability_with(&problem, &st, 1e-10, None),
+            identifiability_with(&problem, &st, 1e-10, Some(st_mm)),
+        ];
         let names = problem.model.qualified_joint_names();
         let errs = axis_errors(
             &names,
@@ -75,30 +82,38 @@ fn main() {
             &st.axes.iter().map(|a| a.point).collect::<Vec<_>>(),
             &truth.lines(),
         );
-        let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
-        for (e, s) in errs.iter().zip(&id.std_devs) {
-            if let (Some(x), Some(y)) = (s.direction, s.position) {
-                ed.push(e.direction);
-                sd.push(x);
-                ep.push(e.position);
-                sp.push(y);
-                a += e.direction * e.direction;
-                b += x * x;
-                c += e.position * e.position;
-                d += y * y;
+        let mut line = String::new();
+        for (src, id) in ids.iter().enumerate() {
+            let id: &Identifiability = id;
+            let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
+            for (e, s) in errs.iter().zip(&id.std_devs) {
+                if let (Some(x), Some(y)) = (s.direction, s.position) {
+                    if id.residual_variance > 0.0 {
+                        acc[src][0].push(e.direction);
+                        acc[src][1].push(x);
+                        acc[src][2].push(e.position);
+                        acc[src][3].push(y);
+                    }
+                    a += e.direction * e.direction;
+                    b += x * x;
+                    c += e.position * e.position;
+                    d += y * y;
+                }
             }
+            line += &format!(
+                "; σ {} {:.3} mm: RMS dir err/sd {:.2}, pos err/sd {:.2}",
+                ["estimated", "given"][src],
+                id.residual_variance.sqrt(),
+                (a / b).sqrt(),
+                (c / d).sqrt()
+            );
         }
         if !sum.termination.converged() {
             failed += 1;
         }
         println!(
-            "subject {s}: {:?} after {} its, rank {}/{}, RMS dir err/sd {:.2}, pos err/sd {:.2}",
-            sum.termination,
-            sum.iterations,
-            id.rank,
-            id.parameters,
-            (a / b).sqrt(),
-            (c / d).sqrt()
+            "subject {s}: {:?} after {} its, rank {}/{}{line}",
+            sum.termination, sum.iterations, ids[0].rank, ids[0].parameters,
         );
     }
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
@@ -110,21 +125,25 @@ fn main() {
         w.sort_by(f64::total_cmp);
         (rms(&v), w.get(w.len() / 2).copied().unwrap_or(f64::NAN))
     };
-    let (zd, md) = z(&ed, &sd);
-    let (zp, mp) = z(&ep, &sp);
-    println!(
-        "per axis, error / predicted σ: direction RMS {zd:.2} (median {md:.2}), position RMS {zp:.2} (median {mp:.2}); \
-a Rayleigh-distributed 2-D error has RMS 1 and median 0.83 in these units"
-    );
-    println!(
-        "m = {m}, {n} subjects, noise {st_mm} mm / {sr_deg} deg, ℓ = {ell:.1} mm/rad ({failed} runs not converged): \
+    for (src, [ed, sd, ep, sp]) in acc.iter().enumerate() {
+        let (zd, md) = z(ed, sd);
+        let (zp, mp) = z(ep, sp);
+        println!(
+            "σ {}: {} axes; per axis, error / predicted σ: direction RMS {zd:.2} (median {md:.2}), \
+position RMS {zp:.2} (median {mp:.2}); a Rayleigh-distributed 2-D error has RMS 1 and median 0.83 in these units",
+            ["estimated from the residual", "given"][src],
+            ed.len()
+        );
+        println!(
+            "m = {m}, {n} subjects, noise {st_mm} mm / {sr_deg} deg, ℓ = {ell:.1} mm/rad ({failed} runs not converged): \
 RMS direction error {:.3e} rad vs RMS predicted sd {:.3e} rad: ratio {:.2}; \
 RMS position error {:.3e} mm vs {:.3e} mm: ratio {:.2}",
-        rms(&ed),
-        rms(&sd),
-        rms(&ed) / rms(&sd),
-        rms(&ep),
-        rms(&sp),
-        rms(&ep) / rms(&sp)
-    );
+            rms(ed),
+            rms(sd),
+            rms(ed) / rms(sd),
+            rms(ep),
+            rms(sp),
+            rms(ep) / rms(sp)
+        );
+    }
 }

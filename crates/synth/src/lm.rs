@@ -1343,6 +1343,70 @@ impl Problem {
         }
         s
     }
+
+    /// The terms of the noise shared through the first frame's nail poses
+    /// ([`crate::quality`]): a pose error `ξ` (rotation vector ·ℓ, translation) of branch
+    /// `k`'s frame-1 nail moves every residual block of that branch by `ξ` (to first order at
+    /// a fit, where `E ≈ 1`), so the residual noise has the extra columns `u_kc` (1 in
+    /// component `c` of every observed block of branch `k`). For each `(k, c)`, branch-major,
+    /// with `b = Jᵀ u_kc`: the reduced right-hand side `b_l − Σ_j W_j V_j⁻¹ b_θj` (axis and
+    /// offset unknowns) and `Σ_j b_θjᵀ V_j⁻¹ b_θj`. The Gauss-Newton response of the axes to
+    /// that column is then `S⁺` times the first, and `u_kcᵀ H u_kc` (`H` the hat matrix) is
+    /// the first's `S⁺`-norm plus the second.
+    pub(crate) fn shared_first_pose_terms(
+        &self,
+        st: &State,
+        n: &Normal,
+    ) -> Vec<(DVector<f64>, f64)> {
+        let r = self.n_joints();
+        let nl = n.u.nrows();
+        let nb = self.n_branches();
+        let zero = || vec![(DVector::<f64>::zeros(nl), 0.0); 6 * nb];
+        n.frames
+            .par_iter()
+            .enumerate()
+            .map(|(f, fs)| {
+                let mut out = zero();
+                let mut vd = fs.v.clone();
+                let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
+                for i in 0..r {
+                    vd[(i, i)] += 1e-12 * diag_floor(fs.v[(i, i)], max);
+                }
+                let Some(ch) = vd.cholesky() else {
+                    return out;
+                };
+                for k in 0..nb {
+                    let Some(b) = self.block(st, f, k, true) else {
+                        continue;
+                    };
+                    let chain = &self.chains[k];
+                    for c in 0..6 {
+                        let mut bt = DVector::<f64>::zeros(r);
+                        let mut bl = DVector::<f64>::zeros(nl);
+                        for (ca, &i) in chain.iter().enumerate() {
+                            bt[i] += b.jt[ca][c];
+                            if let Some(ac) = self.axis_col[i] {
+                                for a in 0..4 {
+                                    bl[4 * ac + a] += b.jl[ca][a][c];
+                                }
+                            }
+                        }
+                        let y = ch.solve(&bt);
+                        let (rhs, q) = &mut out[6 * k + c];
+                        *rhs += bl - &fs.w * &y;
+                        *q += bt.dot(&y);
+                    }
+                }
+                out
+            })
+            .reduce(zero, |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    x.0 += y.0;
+                    x.1 += y.1;
+                }
+                a
+            })
+    }
 }
 
 impl Problem {

@@ -10,11 +10,29 @@
 //! their common point). A parameter (direction or position of one axis, each two tangent
 //! components) whose unit vector has at least half its length in that null space is
 //! reported as undetermined: its value is the gauge chosen by the solver (the prior or the
-//! minimum-norm step), not a measurement. The predicted covariance of the axis parameters is
-//! `σ² S⁺`, with `σ² = 2 cost / (rows − unknowns)` and `S⁺` the pseudo-inverse on the
-//! determined subspace.
+//! minimum-norm step), not a measurement.
+//!
+//! # Predicted standard deviations
+//! The noise model is independent pose noise on every measured nail pose, the same in each
+//! of its six components once the rotation is scaled by `ℓ` (`σ_t = ℓ σ_rot`). The residual
+//! of frame `j` compares the model with `T_j` *and* the first frame's `T_1`: to first order at
+//! a fit, an error `ξ_j` of `T_j` moves block `j` by `−ξ_j`, and an error `ξ_1` of branch
+//! `k`'s first pose moves *every* block of that branch by `ξ_1`. So the residual noise has
+//! covariance `σ² (I + U Uᵀ)`, with `U` the 6 columns per branch that are 1 in one component
+//! of each of the branch's blocks, not `σ² I`: the shared part is not seen in the residuals
+//! where the axes absorb it, yet it moves the axes. The covariance of the axis parameters
+//! (angles eliminated) is then the sandwich
+//!
+//! `Cov = σ² (S⁺ + Σ_c g_c g_cᵀ)`, `g_c = S⁺ (b_l − Σ_j W_j V_j⁻¹ b_θj)`, `b = Jᵀ u_c`,
+//!
+//! with `S⁺` the pseudo-inverse on the determined subspace. `σ²` is the given pose noise
+//! (`σ_t²`, [`identifiability_with`]), or estimated from the residual: `E[Σ r²] = σ² tr((I −
+//! H)(I + U Uᵀ))`, so `σ̂² = Σ r² / (rows − rank(J) + tr(UᵀU) − tr(UᵀHU))`. Where the
+//! system is square (as many residuals as unknowns: thesis Table 5.2's minimal `m`) the data
+//! are fitted exactly and `σ²` cannot be estimated: give it.
 
 use faer::{Mat, Side};
+use handsynth_dualquat::nalgebra::DVector;
 use handsynth_dualquat::nalgebra::Vector3;
 use handsynth_dualquat::Line;
 use serde::{Deserialize, Serialize};
@@ -98,8 +116,11 @@ pub struct Identifiability {
     pub min_relative_eigenvalue: f64,
     /// The undetermined parameters.
     pub undetermined: Vec<Undetermined>,
-    /// Residual variance `σ²` used for the standard deviations.
+    /// Residual variance `σ²` used for the standard deviations (the given pose noise
+    /// squared, or the estimate; 0 where it cannot be estimated: a square system).
     pub residual_variance: f64,
+    /// Whether `residual_variance` was given (the pose noise) rather than estimated.
+    pub noise_given: bool,
     /// Per free axis.
     pub std_devs: Vec<AxisStd>,
 }
@@ -122,8 +143,21 @@ pub fn reduced_spectrum(problem: &Problem, st: &State) -> Vec<f64> {
     ev.iter().map(|e| e / max).collect()
 }
 
-/// The identifiability report at `st` (no prior; see the module docs).
+/// The identifiability report at `st` (no prior; see the module docs), the pose noise
+/// estimated from the residual.
 pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Identifiability {
+    identifiability_with(problem, st, rank_tolerance, None)
+}
+
+/// [`identifiability`] with the pose noise `pose_noise_mm` (the standard deviation of each
+/// translation component of every measured nail pose, mm; the rotation's is taken as
+/// `pose_noise_mm / ℓ`) given instead of estimated: needed where the system is square.
+pub fn identifiability_with(
+    problem: &Problem,
+    st: &State,
+    rank_tolerance: f64,
+    pose_noise_mm: Option<f64>,
+) -> Identifiability {
     let names = problem.model.qualified_joint_names();
     let n = problem.normal(st, None);
     let s = problem.reduced_matrix(&n);
@@ -133,13 +167,18 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
         .collect();
     let (cost, blocks) = problem.data_cost(st);
     let rows = 6 * blocks;
-    let unknowns = nl + problem.n_joints() * (problem.n_frames - 1);
-    let residual_variance = if rows > unknowns {
-        cost / (rows - unknowns) as f64
-    } else {
-        0.0
+    let angle_unknowns = problem.n_joints() * (problem.n_frames - 1);
+    let given = pose_noise_mm.map(|s| s * s);
+    let simple_estimate = || {
+        let unknowns = nl + angle_unknowns;
+        if rows > unknowns {
+            cost / (rows - unknowns) as f64
+        } else {
+            0.0
+        }
     };
     if nl == 0 {
+        let residual_variance = given.unwrap_or_else(simple_estimate);
         return Identifiability {
             parameters: 0,
             rank: 0,
@@ -147,6 +186,7 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
             min_relative_eigenvalue: 1.0,
             undetermined: Vec::new(),
             residual_variance,
+            noise_given: given.is_some(),
             std_devs: Vec::new(),
         };
     }
@@ -158,6 +198,7 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
         }
     }
     let Ok(eig) = a.self_adjoint_eigen(Side::Lower) else {
+        let residual_variance = given.unwrap_or_else(simple_estimate);
         return Identifiability {
             parameters: nl,
             rank: 0,
@@ -165,6 +206,7 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
             min_relative_eigenvalue: 0.0,
             undetermined: Vec::new(),
             residual_variance,
+            noise_given: given.is_some(),
             std_devs: Vec::new(),
         };
     };
@@ -178,6 +220,32 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
     let null: Vec<usize> = (0..nl).filter(|&i| ev[i] < rank_tolerance * max).collect();
     let det: Vec<usize> = (0..nl).filter(|&i| ev[i] >= rank_tolerance * max).collect();
     let min_det = det.iter().map(|&i| ev[i]).fold(f64::INFINITY, f64::min);
+    // S⁺ applied to a reduced right-hand side, and its S⁺-norm.
+    let pinv = |rhs: &DVector<f64>| -> (Vec<f64>, f64) {
+        let y: Vec<f64> = (0..nl).map(|p| rhs[p] / d[p]).collect();
+        let mut g = vec![0.0; nl];
+        let mut norm = 0.0;
+        for &e in &det {
+            let c: f64 = (0..nl).map(|p| u[(p, e)] * y[p]).sum::<f64>() / ev[e];
+            norm += c * c * ev[e];
+            for (p, gp) in g.iter_mut().enumerate() {
+                *gp += u[(p, e)] * c / d[p];
+            }
+        }
+        (g, norm)
+    };
+    let shared: Vec<(Vec<f64>, f64)> = problem
+        .shared_first_pose_terms(st, &n)
+        .iter()
+        .map(|(rhs, q)| {
+            let (g, norm) = pinv(rhs);
+            (g, norm + q)
+        })
+        .collect();
+    // tr((I − H)(I + U Uᵀ)) = rows − rank(J) + tr(UᵀU) − tr(UᵀHU).
+    let hat_u: f64 = shared.iter().map(|(_, h)| h).sum();
+    let dof = (rows as f64 - (det.len() + angle_unknowns) as f64) + (rows as f64 - hat_u);
+    let residual_variance = given.unwrap_or(if dof > 0.5 { cost / dof } else { 0.0 });
     let share = |p: usize| -> f64 {
         null.iter()
             .map(|&c| u[(p, c)] * u[(p, c)])
@@ -202,13 +270,15 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
                 });
             }
         }
-        // Covariance diagonal: σ² D⁻¹ U Λ⁺ Uᵀ D⁻¹.
+        // Covariance diagonal: σ² (D⁻¹ U Λ⁺ Uᵀ D⁻¹ + Σ_c g_c g_cᵀ).
         let var = |p: usize| -> f64 {
-            det.iter()
+            let own = det
+                .iter()
                 .map(|&e| u[(p, e)] * u[(p, e)] / ev[e])
                 .sum::<f64>()
-                * residual_variance
-                / (d[p] * d[p])
+                / (d[p] * d[p]);
+            let first_pose: f64 = shared.iter().map(|(g, _)| g[p] * g[p]).sum();
+            (own + first_pose) * residual_variance
         };
         let dir = (var(4 * c) + var(4 * c + 1)).sqrt();
         let pos = (var(4 * c + 2) + var(4 * c + 3)).sqrt();
@@ -225,6 +295,7 @@ pub fn identifiability(problem: &Problem, st: &State, rank_tolerance: f64) -> Id
         min_relative_eigenvalue: ev.iter().copied().fold(f64::INFINITY, f64::min) / max,
         undetermined,
         residual_variance,
+        noise_given: given.is_some(),
         std_devs,
     }
 }

@@ -217,3 +217,80 @@ fn default_strategy_recovers_a_generic_subject_from_the_nominal_hand() {
     );
     assert!(sol.rms.0 < 1e-9, "{:?}", sol.rms);
 }
+
+/// The predicted standard deviations (shared first-pose noise included) equal the dense
+/// sandwich `σ² [M⁻¹ + M⁻¹JᵀU (M⁻¹JᵀU)ᵀ]` of the axis parameters, `M = JᵀJ`, and the
+/// estimated `σ²` is `Σr² / tr((I − H)(I + UUᵀ))`.
+#[test]
+fn predicted_std_devs_equal_the_dense_sandwich_with_shared_first_pose_noise() {
+    use faer::linalg::solvers::Solve;
+    use handsynth_dualquat::nalgebra::{UnitQuaternion, Vector3};
+    use handsynth_dualquat::DualQuat;
+    use handsynth_synth::quality::identifiability_with;
+    use rand::{Rng, SeedableRng};
+
+    let subj = support::subject(21, 5f64.to_radians(), 2.0);
+    let q = support::angles(&subj, 30, 21);
+    let mut task = support::task(&subj, &q);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let mut g = || rng.random_range(-1.0..1.0);
+    for b in &mut task.poses {
+        for p in b.iter_mut().flatten() {
+            let w = Vector3::new(g(), g(), g()) * 0.003;
+            let t = Vector3::new(g(), g(), g()) * 0.15;
+            *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+        }
+    }
+    let p = Problem::new(&nominal_hand(), &task, 50.0).unwrap();
+    let truth = handsynth_synth::init::state_from_model(&subj, &DualQuat::identity(), &q);
+    let opts = LmOptions {
+        max_iterations: 200,
+        ..LmOptions::default()
+    };
+    let (st, _) = levenberg_marquardt(&p, truth, None, &opts, &mut |_| Control::Continue).unwrap();
+
+    let j = p.jacobian_dense(&st);
+    let (rows, n) = (j.nrows(), j.ncols());
+    let nb = p.n_branches();
+    let nl = 4 * p.n_free();
+    let u = faer::Mat::<f64>::from_fn(rows, 6 * nb, |row, col| {
+        let (k, c) = (col / 6, col % 6);
+        f64::from(u8::from((row / 6) % nb == k && row % 6 == c))
+    });
+    let m = j.transpose() * &j;
+    let llt = m.llt(faer::Side::Lower).expect("full rank");
+    let e = faer::Mat::<f64>::from_fn(n, nl, |r, c| f64::from(u8::from(r == c)));
+    let y = llt.solve(&e);
+    let jtu = j.transpose() * &u;
+    let gm = llt.solve(&jtu);
+    let sigma = 0.2;
+    let id = identifiability_with(&p, &st, 1e-10, Some(sigma));
+    // (Equal to 1e-3: the reduced system's condition here is ~1e7, and the wrist's
+    // direction σ ~1 rad; a wrong term would differ by O(1).)
+    assert!(id.noise_given);
+    for (a, s) in id.std_devs.iter().enumerate() {
+        let var = |i: usize| {
+            let first: f64 = (0..6 * nb).map(|c| gm[(i, c)] * gm[(i, c)]).sum();
+            sigma * sigma * (y[(i, i)] + first)
+        };
+        let dir = (var(4 * a) + var(4 * a + 1)).sqrt();
+        let pos = (var(4 * a + 2) + var(4 * a + 3)).sqrt();
+        let (sd, sp) = (s.direction.unwrap(), s.position.unwrap());
+        assert!((sd - dir).abs() <= 1e-3 * dir, "{}: {sd} vs {dir}", s.joint);
+        assert!((sp - pos).abs() <= 1e-3 * pos, "{}: {sp} vs {pos}", s.joint);
+    }
+    // The estimate of σ².
+    let hat_u: f64 = (0..6 * nb)
+        .map(|c| (0..n).map(|i| jtu[(i, c)] * gm[(i, c)]).sum::<f64>())
+        .sum();
+    let dof = (rows - n) as f64 + (rows as f64 - hat_u);
+    let est = identifiability_with(&p, &st, 1e-10, None);
+    let (cost, _) = p.data_cost(&st);
+    assert!(!est.noise_given);
+    assert!(
+        (est.residual_variance - cost / dof).abs() <= 1e-3 * cost / dof,
+        "{} vs {}",
+        est.residual_variance,
+        cost / dof
+    );
+}
