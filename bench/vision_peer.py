@@ -133,12 +133,14 @@ def timing_comparison(d: Path):
     print("|---|---:|---:|---:|")
     print(f"| handsynth contour (detect + sub-pixel + IPPE pose) | {rust['contour_ms_per_frame']:.2f} | {rust['contour_found']}/{rust['markers']} | {rust['contour_extra']} |")
     print(f"| handsynth thesis Alg. 1 (Harris + heuristic + pose) | {rust['thesis_ms_per_frame']:.2f} | {rust['thesis_found']}/{rust['markers']} | {rust['thesis_extra']} |")
+    if "thesis_area900_found" in rust:
+        print(f"| handsynth thesis Alg. 1, area bounds 30²..150² px² for these markers (`--thesis-area 900,22500`) | {rust['thesis_area900_ms_per_frame']:.2f} | {rust['thesis_area900_found']}/{rust['markers']} | {rust['thesis_area900_extra']} |")
     print(f"| OpenCV adaptiveThreshold+findContours+approxPolyDP+cornerSubPix (no pose) | {cv_ms:.2f} | {found}/{rust['markers']} | {extra} |")
     print(f"\nratio handsynth contour / OpenCV: {rust['contour_ms_per_frame'] / cv_ms:.2f} (wall)")
     if "contour_cpu_ms_per_frame" in rust:
         cv_cpu = statistics.median(cpu)
         print("\nThread CPU time per frame (median; not inflated by waiting for a core):")
-        print(f"handsynth contour {rust['contour_cpu_ms_per_frame']:.2f} ms, thesis {rust['thesis_cpu_ms_per_frame']:.2f} ms, OpenCV {cv_cpu:.2f} ms")
+        print(f"handsynth contour {rust['contour_cpu_ms_per_frame']:.2f} ms, thesis {rust['thesis_cpu_ms_per_frame']:.2f} ms, thesis (area 900) {rust.get('thesis_area900_cpu_ms_per_frame', float('nan')):.2f} ms, OpenCV {cv_cpu:.2f} ms")
         print(f"ratio handsynth contour / OpenCV: {rust['contour_cpu_ms_per_frame'] / cv_cpu:.2f} (CPU)")
 
 

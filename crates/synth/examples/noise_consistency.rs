@@ -145,5 +145,28 @@ RMS position error {:.3e} mm vs {:.3e} mm: ratio {:.2}",
             rms(sp),
             rms(ep) / rms(sp)
         );
+        // The same over the parameters inside the linear regime (predicted σ below 0.1 rad,
+        // 10 mm): beyond it the linearisation behind σ does not hold (errors saturate).
+        let keep = |e: &[f64], s: &[f64], cap: f64| -> (Vec<f64>, Vec<f64>) {
+            e.iter()
+                .zip(s)
+                .filter(|(_, s)| **s < cap)
+                .map(|(a, b)| (*a, *b))
+                .unzip()
+        };
+        let (ed2, sd2) = keep(ed, sd, 0.1);
+        let (ep2, sp2) = keep(ep, sp, 10.0);
+        println!(
+            "  linear regime only: {} directions (σ < 0.1 rad): RMS {:.3e} vs {:.3e} rad, ratio {:.2}; \
+{} positions (σ < 10 mm): RMS {:.3e} vs {:.3e} mm, ratio {:.2}",
+            ed2.len(),
+            rms(&ed2),
+            rms(&sd2),
+            rms(&ed2) / rms(&sd2),
+            ep2.len(),
+            rms(&ep2),
+            rms(&sp2),
+            rms(&ep2) / rms(&sp2)
+        );
     }
 }

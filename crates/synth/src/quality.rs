@@ -245,7 +245,10 @@ pub fn identifiability_with(
     // tr((I − H)(I + U Uᵀ)) = rows − rank(J) + tr(UᵀU) − tr(UᵀHU).
     let hat_u: f64 = shared.iter().map(|(_, h)| h).sum();
     let dof = (rows as f64 - (det.len() + angle_unknowns) as f64) + (rows as f64 - hat_u);
-    let residual_variance = given.unwrap_or(if dof > 0.5 { cost / dof } else { 0.0 });
+    // Estimated only where there are more residuals than unknowns: a square system fits
+    // the noise exactly (up to its rank deficiency, which says nothing of the noise).
+    let over = rows > nl + angle_unknowns;
+    let residual_variance = given.unwrap_or(if over && dof > 0.5 { cost / dof } else { 0.0 });
     let share = |p: usize| -> f64 {
         null.iter()
             .map(|&c| u[(p, c)] * u[(p, c)])

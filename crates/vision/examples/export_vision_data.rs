@@ -75,12 +75,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(dir.join("camera.yml"), cam.to_opencv_yaml())?;
 
     let mut timing = String::from("{");
-    for (name, mode) in [
-        ("contour", MarkerMode::Contour),
-        ("thesis", MarkerMode::Thesis),
+    // The thesis mode twice: with Alg. 1's area bounds (50², 150² px²), and with the smallest
+    // area set for these ~60 px markers tilted up to 50° (30² px²; `--thesis-area 900,22500`).
+    let thesis_area = DetectorOptions::default().thesis_area_px2;
+    for (name, mode, area) in [
+        ("contour", MarkerMode::Contour, thesis_area),
+        ("thesis", MarkerMode::Thesis, thesis_area),
+        (
+            "thesis_area900",
+            MarkerMode::Thesis,
+            [900.0, thesis_area[1]],
+        ),
     ] {
         let opts = DetectorOptions {
             mode,
+            thesis_area_px2: area,
             ..DetectorOptions::default()
         };
         let mut times = Vec::new();
