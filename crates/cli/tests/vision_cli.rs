@@ -243,6 +243,36 @@ fn render_then_track_recovers_the_poses_in_both_formats_and_with_labels() {
         });
         assert!(near, "nail {k} not detected");
     }
+
+    // The thesis heuristic on the same frame, its area bounds set for these ~60 px markers.
+    let thesis = |area: &str| {
+        hs(&[
+            "detect",
+            s(&frames.join("frame_0003.png")),
+            "--camera",
+            s(&cam),
+            "--marker-size",
+            "9",
+            "--json",
+            "--mode",
+            "thesis",
+            "--thesis-area",
+            area,
+        ])
+    };
+    let out = thesis("900,22500");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("detect json");
+    let n = v["markers"].as_array().map_or(0, Vec::len);
+    assert!((4..=5).contains(&n), "thesis mode: {n} markers");
+    let out = thesis("900");
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("--thesis-area takes two numbers"), "{e}");
 }
 
 #[test]

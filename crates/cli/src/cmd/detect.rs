@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use handsynth_vision::marker::{detect_markers, DetectorOptions};
+use handsynth_vision::marker::detect_markers;
 use handsynth_vision::sequence::load_gray;
 use serde::Serialize;
 
-use super::vision_common::{check_marker_size, load_camera, Method, Mode, Overlay};
+use super::vision_common::{check_marker_size, load_camera, MarkerArgs, Method, Overlay};
 
 /// Find the square markers in one image and estimate their poses.
 #[derive(clap::Args, Debug)]
@@ -46,9 +46,9 @@ pub struct Args {
     /// Write an overlay PNG (outline, corner 0, projected axes).
     #[arg(long, value_name = "OUT.png")]
     pub draw: Option<PathBuf>,
-    /// Marker formation mode.
-    #[arg(long, value_enum, default_value_t = Mode::Contour)]
-    pub mode: Mode,
+    /// Marker formation.
+    #[command(flatten)]
+    pub marker: MarkerArgs,
     /// P4P solver.
     #[arg(long, value_enum, default_value_t = Method::Ippe)]
     pub method: Method,
@@ -75,10 +75,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let camera = load_camera(&a.camera)?;
     let img =
         load_gray(&a.image).with_context(|| format!("cannot read image {}", a.image.display()))?;
-    let opts = DetectorOptions {
-        mode: a.mode.into(),
-        ..DetectorOptions::default()
-    };
+    let opts = a.marker.detector()?;
     let found = detect_markers(&img, &camera, a.marker_size, &opts, a.method.into()).with_context(
         || {
             format!(

@@ -6,7 +6,6 @@ use anyhow::{bail, Context};
 use clap::ValueEnum;
 use handsynth_kinematics::io::{thesis, write_task_json};
 use handsynth_kinematics::{PoseFrame, Task, TASK_SCHEMA};
-use handsynth_vision::marker::DetectorOptions;
 use handsynth_vision::select::{select_frames, SelectOptions};
 use handsynth_vision::sequence::ImageSequence;
 use handsynth_vision::track::{
@@ -14,7 +13,7 @@ use handsynth_vision::track::{
 };
 use serde::Serialize;
 
-use super::vision_common::{check_marker_size, load_camera, Method, Mode};
+use super::vision_common::{check_marker_size, load_camera, MarkerArgs, Method};
 
 /// Output formats of `handsynth track`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -81,9 +80,9 @@ pub struct Args {
     /// Write every observation with its quality flag to this JSON file.
     #[arg(long, value_name = "FILE")]
     pub observations: Option<PathBuf>,
-    /// Marker formation mode.
-    #[arg(long, value_enum, default_value_t = Mode::Contour)]
-    pub mode: Mode,
+    /// Marker formation.
+    #[command(flatten)]
+    pub marker: MarkerArgs,
     /// P4P solver.
     #[arg(long, value_enum, default_value_t = Method::Ippe)]
     pub method: Method,
@@ -122,10 +121,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let seq = ImageSequence::open(&a.images)
         .with_context(|| format!("cannot open {}", a.images.display()))?;
     let opts = TrackOptions {
-        detector: DetectorOptions {
-            mode: a.mode.into(),
-            ..DetectorOptions::default()
-        },
+        detector: a.marker.detector()?,
         method: a.method.into(),
         max_reprojection_px: a.max_reprojection,
         use_descriptors: true,

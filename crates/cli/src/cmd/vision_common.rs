@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use clap::ValueEnum;
-use handsynth_vision::marker::MarkerMode;
+use handsynth_vision::marker::{heuristic, DetectorOptions, MarkerMode};
 use handsynth_vision::pnp::PoseMethod;
 use handsynth_vision::{Camera, GrayImage};
 use nalgebra::{Point2, Vector3};
@@ -17,6 +17,45 @@ pub enum Mode {
     Contour,
     /// The thesis heuristic over Harris points (thesis Alg. 1; markers of 50..150 px).
     Thesis,
+}
+
+/// Marker formation options shared by `detect` and `track`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct MarkerArgs {
+    /// Marker formation mode.
+    #[arg(long, value_enum, default_value_t = Mode::Contour)]
+    pub mode: Mode,
+    /// Thesis mode only: the accepted marker area MIN,MAX in px² (Alg. 1's bounds, 50² and
+    /// 150², are for the thesis's camera and markers). Set it for yours: a marker of side s px
+    /// facing the camera has area s², tilted by t about s² cos t.
+    #[arg(
+        long,
+        value_name = "MIN,MAX",
+        value_delimiter = ',',
+        num_args = 1,
+        default_values_t = [heuristic::MIN_AREA_PX2, heuristic::MAX_AREA_PX2]
+    )]
+    pub thesis_area: Vec<f64>,
+}
+
+impl MarkerArgs {
+    /// The detector options these arguments select (the library's defaults otherwise).
+    pub fn detector(&self) -> anyhow::Result<DetectorOptions> {
+        let [lo, hi] = self.thesis_area[..] else {
+            anyhow::bail!(
+                "--thesis-area takes two numbers MIN,MAX (px²), got {} value(s)",
+                self.thesis_area.len()
+            );
+        };
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
+            anyhow::bail!("--thesis-area MIN,MAX needs 0 <= MIN < MAX (px²), got {lo},{hi}");
+        }
+        Ok(DetectorOptions {
+            mode: self.mode.into(),
+            thesis_area_px2: [lo, hi],
+            ..DetectorOptions::default()
+        })
+    }
 }
 
 impl From<Mode> for MarkerMode {
