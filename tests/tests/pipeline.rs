@@ -212,7 +212,7 @@ fn a_miscalibrated_camera_gives_large_pose_errors() {
 /// passes the hand (the true model's anchor near its joint, axes.json `truth_anchor`), not at
 /// the camera's origin.
 #[test]
-#[ignore = "issue 3/8: exact data is recovered (19/20 subjects at m = 50), but the demo's tracked poses (0.6 deg / 0.5 mm noise) do not determine the weakest axes to 1 mm (measured: 89 deg / 290 mm worst axis)"]
+#[ignore = "issue 8 must-show 2, unreachable: the predicted σ (validated at 0.02 mm pose noise) of the weakest axes at the demo's 0.5 mm / 0.5 deg tracked noise are tens of degrees; 1 deg / 1 mm on every axis needs pose noise below ~0.01 mm even with 1000 frames over the full ranges (uncertainty_study example; measured: 89 deg / 290 mm worst axis)"]
 fn demo_recovers_every_axis_within_1_deg_and_1_mm() {
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("demo");
@@ -248,7 +248,7 @@ fn demo_recovers_every_axis_within_1_deg_and_1_mm() {
 /// Issue 8, must-show 2, second half: the report's errors are consistent with the solver's
 /// predicted standard deviations (every axis determined; error within 4 predicted std devs).
 #[test]
-#[ignore = "issue 3 must-show 2: predicted std devs are not yet consistent with the errors under pose noise"]
+#[ignore = "beyond the linear regime: the predicted σ are consistent at 0.02 mm / 0.02 deg pose noise (ratios 1.14, 1.07), but the demo's tracked noise (0.5 mm, mostly depth, not isotropic) moves 3 of 52 parameters more than 4 σ (e.g. middle/PIP-FE 18.9 deg vs σ 3.7 deg)"]
 fn demo_errors_are_consistent_with_the_predicted_std() {
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("demo");
