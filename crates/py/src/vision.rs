@@ -166,6 +166,10 @@ impl PyTracking {
 ///     first frame with five markers.
 /// mode : {"contour", "thesis"}
 ///     Marker detector: contours (default) or the thesis heuristic over Harris points.
+/// thesis_area : (float, float), optional
+///     Thesis mode: the accepted marker area ``(min, max)`` in px²; default Alg. 1's
+///     ``(50**2, 150**2)``, which suit the thesis's camera (a marker of side s px has area
+///     about ``s**2 * cos(tilt)``).
 /// method : {"ippe", "rpp", "oi"}
 ///     P4P solver.
 /// max_reprojection : float
@@ -182,8 +186,8 @@ impl PyTracking {
 /// while each frame is processed.
 #[pyfunction]
 #[pyo3(signature = (
-    images, camera, *, marker_size, labels = None, mode = "contour", method = "ippe",
-    max_reprojection = 1.0, keep_flagged = false, select = None, progress = None
+    images, camera, *, marker_size, labels = None, mode = "contour", thesis_area = None,
+    method = "ippe", max_reprojection = 1.0, keep_flagged = false, select = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn track(
@@ -193,6 +197,7 @@ pub fn track(
     marker_size: f64,
     labels: Option<PathBuf>,
     mode: &str,
+    thesis_area: Option<(f64, f64)>,
     method: &str,
     max_reprojection: f64,
     keep_flagged: bool,
@@ -206,11 +211,21 @@ pub fn track(
     }
     let mode = MODE.parse(mode)?;
     let method = METHOD.parse(method)?;
+    let thesis_area_px2 = match thesis_area {
+        None => DetectorOptions::default().thesis_area_px2,
+        Some((lo, hi)) if lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi => [lo, hi],
+        Some((lo, hi)) => {
+            return Err(Error::value(format!(
+                "thesis_area: needs 0 <= min < max (px²), got ({lo}, {hi})"
+            )))
+        }
+    };
     let cam = py.detach(|| Camera::from_file(&camera))?;
     let seq = py.detach(|| ImageSequence::open(&images))?;
     let opts = TrackOptions {
         detector: DetectorOptions {
             mode,
+            thesis_area_px2,
             ..DetectorOptions::default()
         },
         method,

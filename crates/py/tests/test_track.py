@@ -110,3 +110,13 @@ def test_track_errors_name_the_file(sequence, tmp_path):
     empty.mkdir()
     with pytest.raises(hs.HandsynthError, match="empty"):
         hs.track(empty, cam, marker_size=SIDE)
+
+
+def test_thesis_mode_with_an_area_for_the_camera(sequence, tmp_path):
+    d, cam, _ = sequence
+    # the markers are 30 px wide: below Alg. 1's 50² px² default, inside 20²..150²
+    tr = hs.track(d, cam, marker_size=SIDE, mode="thesis", thesis_area=(20.0**2, 150.0**2))
+    assert len({(o["frame"], o["finger"]) for o in tr.observations}) == 20
+    assert tr.task.observed[1:].all()
+    with pytest.raises(hs.HandsynthError, match="thesis_area: needs 0 <= min < max"):
+        hs.track(d, cam, marker_size=SIDE, mode="thesis", thesis_area=(900.0, 100.0))
