@@ -205,15 +205,23 @@ fn render_then_track_recovers_the_poses_in_both_formats_and_with_labels() {
     );
 
     // detect --json on one frame: five markers with corners, pose and reprojection error.
-    let out = ok(&[
-        "detect",
-        s(&frames.join("frame_0003.png")),
-        "--camera",
-        s(&cam),
-        "--marker-size",
-        "9",
-        "--json",
-    ]);
+    let frame3 = frames.join("frame_0003.png");
+    let detect = |extra: &[&str]| {
+        let mut args = vec![
+            "detect",
+            s(&frame3),
+            "--camera",
+            s(&cam),
+            "--marker-size",
+            "9",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        hs(&args)
+    };
+    let o = detect(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
     let v: serde_json::Value = serde_json::from_str(&out).expect("detect json");
     let markers = v["markers"].as_array().expect("markers");
     // Five nails (dark clutter squares on lighter ground may add candidates).
@@ -245,21 +253,7 @@ fn render_then_track_recovers_the_poses_in_both_formats_and_with_labels() {
     }
 
     // The thesis heuristic on the same frame, its area bounds set for these ~60 px markers.
-    let thesis = |area: &str| {
-        hs(&[
-            "detect",
-            s(&frames.join("frame_0003.png")),
-            "--camera",
-            s(&cam),
-            "--marker-size",
-            "9",
-            "--json",
-            "--mode",
-            "thesis",
-            "--thesis-area",
-            area,
-        ])
-    };
+    let thesis = |area: &str| detect(&["--mode", "thesis", "--thesis-area", area]);
     let out = thesis("900,22500");
     assert!(
         out.status.success(),

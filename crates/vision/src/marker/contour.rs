@@ -429,24 +429,31 @@ pub(crate) fn refine_by_edges(
     Some(out)
 }
 
+/// Intensities at `per_side` points along every side of `q` scaled by `scale` about its
+/// centre (< 1 inside, > 1 outside), sorted.
+fn rim_samples(img: &GrayImage, q: &[Point2<f64>; 4], scale: f64, per_side: usize) -> Vec<f32> {
+    let c = q.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / 4.0;
+    let mut v: Vec<f32> = Vec::with_capacity(4 * per_side);
+    for k in 0..4 {
+        let (a, b) = (q[k].coords, q[(k + 1) % 4].coords);
+        for s in 0..per_side {
+            let t = (s as f64 + 0.5) / per_side as f64;
+            let p = c + (a + (b - a) * t - c) * scale;
+            v.push(img.sample_bilinear(p.x, p.y));
+        }
+    }
+    v.sort_by(f32::total_cmp);
+    v
+}
+
 /// Median intensity just inside the square (its black rim) and just outside it (the white
 /// border): the contrast check shared by both modes.
 pub(crate) fn rim_contrast(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
-    let c = q.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / 4.0;
-    let sample = |scale: f64| {
-        let mut v: Vec<f32> = Vec::with_capacity(32);
-        for k in 0..4 {
-            let (a, b) = (q[k].coords, q[(k + 1) % 4].coords);
-            for s in 0..8 {
-                let t = (s as f64 + 0.5) / 8.0;
-                let p = c + (a + (b - a) * t - c) * scale;
-                v.push(img.sample_bilinear(p.x, p.y));
-            }
-        }
-        v.sort_by(f32::total_cmp);
+    let median = |scale: f64| {
+        let v = rim_samples(img, q, scale, 8);
         v[v.len() / 2]
     };
-    sample(super::OUTSIDE_SCALE) - sample(super::INSIDE_SCALE)
+    median(super::OUTSIDE_SCALE) - median(super::INSIDE_SCALE)
 }
 
 /// A stricter contrast for the thesis mode: the median of the light border (samples just
@@ -456,22 +463,8 @@ pub(crate) fn rim_contrast(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
 /// the white one around it) has light samples inside along two sides and scores about zero,
 /// where the median test of [`rim_contrast`] still passes it.
 pub fn rim_contrast_strict(img: &GrayImage, q: &[Point2<f64>; 4]) -> f32 {
-    let c = q.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / 4.0;
-    let sample = |scale: f64| {
-        let mut v: Vec<f32> = Vec::with_capacity(64);
-        for k in 0..4 {
-            let (a, b) = (q[k].coords, q[(k + 1) % 4].coords);
-            for s in 0..16 {
-                let t = (s as f64 + 0.5) / 16.0;
-                let p = c + (a + (b - a) * t - c) * scale;
-                v.push(img.sample_bilinear(p.x, p.y));
-            }
-        }
-        v.sort_by(f32::total_cmp);
-        v
-    };
-    let outside = sample(super::OUTSIDE_SCALE);
-    let inside = sample(super::INSIDE_SCALE);
+    let outside = rim_samples(img, q, super::OUTSIDE_SCALE, 16);
+    let inside = rim_samples(img, q, super::INSIDE_SCALE, 16);
     outside[outside.len() / 2] - inside[inside.len() * 9 / 10]
 }
 
