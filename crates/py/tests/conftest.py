@@ -1,4 +1,6 @@
-"""Shared fixtures: a synthetic subject and its task."""
+"""Shared fixtures: a synthetic subject and its task; SIGINT as Python's default."""
+
+import signal
 
 import pytest
 
@@ -12,3 +14,13 @@ def synthetic():
     truth = hs.random_subject(hs.nominal_hand(), seed=11)
     task = hs.generate_task(truth, poses=30, seed=11)
     return truth, task.truth_angles, task
+
+
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raises KeyboardInterrupt in the main thread (Python's default handler) for the
+    test, also where the process was started with SIGINT ignored (a background job of a
+    non-interactive shell: then Python installs no handler and Ctrl-C tests cannot see it)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)

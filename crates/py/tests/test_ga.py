@@ -110,7 +110,7 @@ def test_keyboard_interrupt_from_the_callback_returns_the_best_so_far(index_midd
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs pthread_kill")
-def test_ctrl_c_stops_the_run(index_middle):
+def test_ctrl_c_stops_the_run(index_middle, sigint_raises):
     main = threading.main_thread().ident
 
     def sigint_once(p):

@@ -83,7 +83,7 @@ def test_keyboard_interrupt_from_the_callback_returns_the_runs_done(two_fingers)
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs pthread_kill")
-def test_ctrl_c_stops_after_the_current_run(synthetic):
+def test_ctrl_c_stops_after_the_current_run(synthetic, sigint_raises):
     """SIGINT arriving while Rust works (what Ctrl-C does) is seen after the current run."""
     _, _, task = synthetic
     main = threading.main_thread().ident

@@ -100,7 +100,7 @@ def test_callback_exceptions_propagate(synthetic):
 
 
 @pytest.mark.skipif(not hasattr(signal, "pthread_kill"), reason="needs pthread_kill")
-def test_keyboard_interrupt_returns_the_best_so_far(synthetic):
+def test_keyboard_interrupt_returns_the_best_so_far(synthetic, sigint_raises):
     _, _, task = synthetic
     main = threading.main_thread().ident
     sent = []
