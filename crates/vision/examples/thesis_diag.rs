@@ -7,6 +7,8 @@
 //! mode is run with Alg. 1's area bounds (50², 150² px²) and, second, with the smallest area
 //! `MIN_AREA_PX2` (default 30² = 900: these frames' ~60 px markers tilted up to 50°, about
 //! half the side of the smallest), as `DetectorOptions::thesis_area_px2` lets a user set it.
+//! With `DEBUG=1` it also prints every returned quad that is not a marker and every marker
+//! missed (its Alg. 1 fitness, strict contrast and nearest returned quad).
 
 use handsynth_vision::harris::{detect_corners, HarrisOptions};
 use handsynth_vision::marker::heuristic::{
