@@ -234,6 +234,21 @@ struct FrameSys {
     gt: DVector<f64>,
 }
 
+impl FrameSys {
+    /// Cholesky factor of `V` with a 1e-12 relative regularisation of its diagonal, so that
+    /// a frame whose angles are not all observed can still be eliminated (the undamped
+    /// reduced system and its companions, [`Problem::reduced_matrix`]).
+    fn regularised_cholesky(&self) -> Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
+        let r = self.v.nrows();
+        let max = (0..r).map(|i| self.v[(i, i)]).fold(0.0, f64::max);
+        let mut vd = self.v.clone();
+        for i in 0..r {
+            vd[(i, i)] += 1e-12 * diag_floor(self.v[(i, i)], max);
+        }
+        vd.cholesky()
+    }
+}
+
 /// The normal equations `JᵀJ`, `Jᵀr` in arrow form.
 pub(crate) struct Normal {
     frames: Vec<FrameSys>,
@@ -1328,15 +1343,9 @@ impl Problem {
     /// blocks get a 1e-12 relative regularisation so that a frame whose angles are not all
     /// observed can still be eliminated).
     pub(crate) fn reduced_matrix(&self, n: &Normal) -> DMatrix<f64> {
-        let r = self.n_joints();
         let mut s = n.u.clone();
         for fs in &n.frames {
-            let mut vd = fs.v.clone();
-            let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
-            for i in 0..r {
-                vd[(i, i)] += 1e-12 * diag_floor(fs.v[(i, i)], max);
-            }
-            if let Some(ch) = vd.cholesky() {
+            if let Some(ch) = fs.regularised_cholesky() {
                 let y = ch.solve(&fs.w.transpose());
                 s -= &fs.w * y;
             }
@@ -1367,12 +1376,7 @@ impl Problem {
             .enumerate()
             .map(|(f, fs)| {
                 let mut out = zero();
-                let mut vd = fs.v.clone();
-                let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
-                for i in 0..r {
-                    vd[(i, i)] += 1e-12 * diag_floor(fs.v[(i, i)], max);
-                }
-                let Some(ch) = vd.cholesky() else {
+                let Some(ch) = fs.regularised_cholesky() else {
                     return out;
                 };
                 for k in 0..nb {

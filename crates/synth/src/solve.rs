@@ -450,10 +450,11 @@ pub fn hop(
     // singular Jacobian of a (nearly) square system makes slow; they have their own budget.
     let (mut hops, mut finishing) = (0, 0);
     for k in 0.. {
-        if h.done(&st) || h.stopped {
+        let err = rms(problem, &st).0;
+        if err <= opts.accept_rms || h.stopped {
             break;
         }
-        if rms(problem, &st).0 <= NEAR_EXACT_RMS {
+        if err <= NEAR_EXACT_RMS {
             if finishing >= FINISHING_HOPS || opts.axis_hops == 0 {
                 break;
             }
@@ -467,7 +468,7 @@ pub fn hop(
         let c0 = problem.cost(&st, None);
         // Measured at the axis minima: the worst axis error is 15-30 rad per mm of the RMS
         // nail error; the hop is scaled to it.
-        let base = (HOP_RAD_PER_MM * rms(problem, &st).0).clamp(1e-4, 0.05);
+        let base = (HOP_RAD_PER_MM * err).clamp(1e-4, 0.05);
         let size = base * opts.hop_sizes[k % opts.hop_sizes.len()];
         let mut cand = st.clone();
         for (a, free) in cand.axes.iter_mut().zip(&problem.free) {

@@ -11,10 +11,11 @@
 //!   (a side is below half the perimeter, which the area and roundness bounds cap) are
 //!   pruned; neither changes which sets pass.
 //! * The best [`THESIS_BEST`] sets that share no point are kept, and each must be a dark
-//!   square on a light border all round ([`rim_contrast_strict`]; Alg. 1 has no such test). Without it the white square around each marker competes with the black one, and
-//!   a set of two black-square and two white-square corners of one foreshortened marker is
-//!   squarer than the black square itself, so it outranks it and uses up its points; such a
-//!   set has two sides that run inside the white border, with light on both sides.
+//!   square on a light border all round ([`rim_contrast_strict`]; Alg. 1 has no such
+//!   test). Without it the white square around each marker competes with the black one,
+//!   and a set of two black-square and two white-square corners of one foreshortened marker
+//!   is squarer than the black square itself, so it outranks it and uses up its points;
+//!   such a set takes in part of the white border, light inside along two sides.
 //! * The area bounds (50² and 150² px²) are the thesis's, for its camera and marker size;
 //!   [`DetectorOptions::thesis_area_px2`] changes them for other set-ups (a marker of side
 //!   `s` px facing the camera has area `s²`, tilted by θ about `s² cos θ`).
@@ -109,8 +110,8 @@ pub fn points_of_interest(img: &GrayImage) -> Vec<Point2<f64>> {
 }
 
 /// Enumerates 4-point sets of `pts` and returns the best [`THESIS_BEST`] disjoint ones that
-/// pass Alg. 1 with the area bounds `area_px2` (and the per-side contrast test), best first,
-/// with the number of sets evaluated.
+/// pass Alg. 1 with the area bounds `area_px2` (and the strict rim contrast test), best
+/// first, with the number of sets evaluated.
 pub fn best_sets(
     img: &GrayImage,
     pts: &[Point2<f64>],
