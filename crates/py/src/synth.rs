@@ -78,6 +78,8 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("angle_starts", o.angle_starts)?;
     d.set_item("axis_hops", o.axis_hops)?;
     d.set_item("hop_sizes", o.hop_sizes.clone())?;
+    d.set_item("plateau_window", o.lm.plateau_window)?;
+    d.set_item("plateau_reduction", o.lm.plateau_reduction)?;
     Ok(d)
 }
 
@@ -376,6 +378,12 @@ fn progress_dict<'py>(
 /// hop_sizes : sequence of float
 ///     Sizes of the axis perturbations, used in turn, as multiples of 20 rad per mm of the
 ///     current RMS nail error (clamped to [1e-4, 0.05] rad; positions: 30 mm per rad).
+/// plateau_window : int
+///     Plateau stop: a run ends when its cost fell by less than ``plateau_reduction``
+///     (relative) over its last ``plateau_window`` iterations (runs that finish a
+///     near-exact fit never use it); 0: off.
+/// plateau_reduction : float
+///     See ``plateau_window``; in [0, 1).
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -393,7 +401,7 @@ fn progress_dict<'py>(
     prior_schedule = None, stages = None, restarts = None, restart_sigma = None,
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
-    progress = None
+    plateau_window = None, plateau_reduction = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -420,6 +428,8 @@ pub fn solve(
     angle_starts: Option<usize>,
     axis_hops: Option<usize>,
     hop_sizes: Option<Vec<f64>>,
+    plateau_window: Option<usize>,
+    plateau_reduction: Option<f64>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -485,6 +495,12 @@ pub fn solve(
     }
     if let Some(v) = hop_sizes {
         o.hop_sizes = v;
+    }
+    if let Some(v) = plateau_window {
+        o.lm.plateau_window = v;
+    }
+    if let Some(v) = plateau_reduction {
+        o.lm.plateau_reduction = v;
     }
     o.validate()?;
     let task = &task.0;

@@ -143,6 +143,8 @@ def test_options_are_checked(synthetic):
         hs.solve(task, hand, jacobian="exact")
     with pytest.raises(hs.HandsynthError, match="prior schedule"):
         hs.solve(task, hand, prior_schedule=[])
+    with pytest.raises(hs.HandsynthError, match=r"plateau reduction must be in \[0, 1\)"):
+        hs.solve(task, hand, plateau_reduction=1.0)
     with pytest.raises(TypeError):
         hs.solve(task, hand, 1e-3)  # options are keyword-only
 

@@ -48,6 +48,12 @@ fn main() {
     if let Ok(s) = std::env::var("AXISHOPS") {
         opts.axis_hops = s.parse().unwrap();
     }
+    if let Ok(s) = std::env::var("PLATEAU") {
+        // WINDOW,REDUCTION; 0,0 turns the plateau stop off.
+        let v: Vec<&str> = s.split(',').collect();
+        opts.lm.plateau_window = v[0].parse().unwrap();
+        opts.lm.plateau_reduction = v[1].parse().unwrap();
+    }
     if let Ok(s) = std::env::var("RESTARTS") {
         opts.restarts = s.parse().unwrap();
     }
@@ -55,7 +61,9 @@ fn main() {
     let mut times = Vec::new();
     let mut dirs = Vec::new();
     let mut poss = Vec::new();
-    for s in 0..n {
+    // FIRST: the first subject's number (to rerun one subject).
+    let first: u64 = std::env::var("FIRST").map_or(0, |s| s.parse().unwrap());
+    for s in first..first + n {
         let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
         let q = support::angles(&subj, m, 2000 + s);
         let mut task = support::task(&subj, &q);
@@ -69,6 +77,53 @@ fn main() {
                 continue;
             }
         };
+        if std::env::var("HIST").is_ok() {
+            let t0 = std::time::Instant::now();
+            let _ = handsynth_synth::initialise(&nominal_hand(), &task, opts.rot_scale);
+            println!(
+                "  initialisation alone: {:.3} s",
+                t0.elapsed().as_secs_f64()
+            );
+            // Every run: iterations, first and last cost; long runs sampled (cost, λ).
+            for (k, r) in sol.runs.iter().enumerate() {
+                let samples: Vec<String> = r
+                    .history
+                    .iter()
+                    .step_by((r.history.len() / 8).max(1))
+                    .map(|h| {
+                        format!(
+                            "{:.1e}/{:.0e}{}",
+                            h.cost,
+                            h.lambda,
+                            if h.accepted { "" } else { "x" }
+                        )
+                    })
+                    .collect();
+                println!(
+                    "  run {k}: {} it {:.2e} -> {:.2e} {:.2} s  {}",
+                    r.iterations,
+                    r.initial_cost,
+                    r.final_cost,
+                    r.seconds,
+                    samples.join(" ")
+                );
+            }
+        }
+        if std::env::var("AXERR").is_ok() {
+            for e in support::axis_errors(&sol, &task) {
+                if e.direction > 1e-4 || e.position > 1e-3 {
+                    println!(
+                        "  {}: {:.2e} rad {:.2e} mm",
+                        e.joint, e.direction, e.position
+                    );
+                }
+            }
+        }
+        if std::env::var("FRAMES").is_ok() {
+            let fr = sol.problem.frame_residuals(&sol.state);
+            let v: Vec<String> = fr.iter().map(|(p, _)| format!("{p:.0e}")).collect();
+            println!("  frame position RMS: {}", v.join(" "));
+        }
         let (ed, ep) = support::max_errors(&sol, &task);
         let rec = ed < 1e-6 && ep < 1e-6;
         ok += rec as usize;

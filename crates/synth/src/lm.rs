@@ -96,6 +96,16 @@ pub struct LmOptions {
     /// solver only.
     #[serde(default)]
     pub geodesic: bool,
+    /// Plateau stop: end the run (as [`Termination::SmallReduction`]) when the cost fell by
+    /// less than `plateau_reduction` (relative) over the last `plateau_window` iterations.
+    /// 0: off. Basin hopping ([`crate::solve::hop`]) ends runs this way: a run that creeps
+    /// along a plateau is better replaced by the next hop (measured: ~40 % of a solve's
+    /// iterations were 200-iteration runs that lowered the cost by less than 1 %).
+    #[serde(default)]
+    pub plateau_window: usize,
+    /// See `plateau_window`.
+    #[serde(default)]
+    pub plateau_reduction: f64,
 }
 
 impl Default for LmOptions {
@@ -110,6 +120,8 @@ impl Default for LmOptions {
             inner_iterations: 0,
             fix_angles: false,
             geodesic: false,
+            plateau_window: 0,
+            plateau_reduction: 0.0,
         }
     }
 }
@@ -144,6 +156,12 @@ impl LmOptions {
             return Err(Error::InvalidOptions(format!(
                 "initial damping must be positive, got {}",
                 self.initial_lambda
+            )));
+        }
+        if !(0.0..1.0).contains(&self.plateau_reduction) {
+            return Err(Error::InvalidOptions(format!(
+                "the plateau reduction must be in [0, 1), got {}",
+                self.plateau_reduction
             )));
         }
         if !(self.cost_floor >= 0.0) {
@@ -379,22 +397,18 @@ impl Problem {
         let gt = |f: usize| grad.map_or(&n.frames[f].gt, |g| &g.1[f]);
         let nl = n.u.nrows();
         let r = self.n_joints();
-        let nz = self.coupling_pattern();
+        let (order, single) = self.elimination_order();
         let elim: Vec<_> = n
             .frames
             .par_iter()
             .enumerate()
             .map(|(f, fs)| {
-                let mut vd = fs.v.clone();
                 let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
-                for i in 0..r {
-                    vd[(i, i)] += lambda * diag_floor(fs.v[(i, i)], max);
-                }
-                let ch = vd.cholesky()?;
-                let y = ch.solve(&fs.w.transpose());
-                let z = sparse_product(&fs.w, &y, &nz);
-                let zg = &fs.w * ch.solve(gt(f));
-                Some((ch, z, zg))
+                let el = FrameElimination::new(&fs.v, &order, |i| {
+                    lambda * diag_floor(fs.v[(i, i)], max)
+                })?;
+                let (z, zg) = el.reduce(&fs.w, gt(f), single);
+                Some((el, z, zg))
             })
             .collect::<Option<Vec<_>>>()?;
         let umax = (0..nl).map(|i| n.u[(i, i)]).fold(0.0, f64::max);
@@ -427,12 +441,12 @@ impl Problem {
             .par_iter()
             .zip(&n.frames)
             .enumerate()
-            .map(|(f, ((ch, _, _), fs))| {
+            .map(|(f, ((el, _, _), fs))| {
                 if fix_angles {
                     return vec![0.0; r];
                 }
                 let rhs = -(gt(f) + fs.w.transpose() * &dlv);
-                ch.solve(&rhs).as_slice().to_vec()
+                el.solve(&rhs)
             })
             .collect();
         if !dl.iter().chain(dt.iter().flatten()).all(|x| x.is_finite()) {
@@ -1073,26 +1087,89 @@ impl Problem {
     }
 }
 
-/// `W Y` for the symmetric product `W V⁻¹ Wᵀ` (`y = V⁻¹ Wᵀ`), using that row `p` of a frame's
-/// coupling block `W` can be non-zero only in the angle columns `nz[p]`
-/// ([`Problem::coupling_pattern`]): an axis of one finger couples with that finger's chain
-/// (wrist and own joints, about 8 of 26), so this costs about a third of the dense product,
-/// and half of that again by symmetry.
-fn sparse_product(w: &DMatrix<f64>, y: &DMatrix<f64>, nz: &[Vec<usize>]) -> DMatrix<f64> {
-    let nl = w.nrows();
-    let mut z = DMatrix::<f64>::zeros(nl, nl);
-    for (p, cols) in nz.iter().enumerate() {
-        for q in p..nl {
-            let yq = y.column(q);
-            let mut acc = 0.0;
-            for &c in cols {
-                acc += w[(p, c)] * yq[c];
-            }
-            z[(p, q)] = acc;
-            z[(q, p)] = acc;
+/// One frame's angles eliminated: the damped block `V + λD` in the [`Problem::elimination_order`]
+/// (joints of one branch only, branch by branch, then the shared ones), and its Cholesky
+/// factor `L`. For a tree whose branches share one common chain that block is an arrowhead
+/// (a finger's angles couple only with their own and the common chain's), so `L` has no fill
+/// outside it: `Y = L⁻¹ Wᵀ` keeps each finger axis's column to its finger's rows and the
+/// shared rows, and `W V⁻¹ Wᵀ = YᵀY` is summed over those rows only.
+struct FrameElimination {
+    ch: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    order: Vec<usize>,
+}
+
+impl FrameElimination {
+    /// Factors `v` with `damp(i)` added to joint `i`'s diagonal; `None` when not positive
+    /// definite.
+    fn new(v: &DMatrix<f64>, order: &[usize], damp: impl Fn(usize) -> f64) -> Option<Self> {
+        let r = order.len();
+        let mut vp = DMatrix::from_fn(r, r, |a, b| v[(order[a], order[b])]);
+        for (a, &i) in order.iter().enumerate() {
+            vp[(a, a)] += damp(i);
         }
+        Some(Self {
+            ch: vp.cholesky()?,
+            order: order.to_vec(),
+        })
     }
-    z
+
+    /// `(W V⁻¹ Wᵀ, W V⁻¹ g)`; the first `single` rows of the order are the joints of one
+    /// branch only.
+    fn reduce(
+        &self,
+        w: &DMatrix<f64>,
+        g: &DVector<f64>,
+        single: usize,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let (r, nl) = (self.order.len(), w.nrows());
+        let l = self.ch.l_dirty();
+        let mut y = DMatrix::from_fn(r, nl, |a, q| w[(q, self.order[a])]);
+        l.solve_lower_triangular_unchecked_mut(&mut y);
+        let mut gp = DVector::from_fn(r, |a, _| g[self.order[a]]);
+        l.solve_lower_triangular_unchecked_mut(&mut gp);
+        let ys = y.as_slice();
+        let col = |q: usize| &ys[q * r..(q + 1) * r];
+        // Per column, the span of its non-zero rows among the single-branch ones.
+        let span: Vec<(usize, usize)> = (0..nl)
+            .map(|q| {
+                let c = &col(q)[..single];
+                match c.iter().position(|x| *x != 0.0) {
+                    Some(lo) => (lo, c.iter().rposition(|x| *x != 0.0).map_or(lo, |h| h + 1)),
+                    None => (0, 0),
+                }
+            })
+            .collect();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut z = DMatrix::<f64>::zeros(nl, nl);
+        for p in 0..nl {
+            let cp = col(p);
+            for q in p..nl {
+                let cq = col(q);
+                let (lo, hi) = (span[p].0.max(span[q].0), span[p].1.min(span[q].1));
+                let mut acc = dot(&cp[single..], &cq[single..]);
+                if lo < hi {
+                    acc += dot(&cp[lo..hi], &cq[lo..hi]);
+                }
+                z[(p, q)] = acc;
+                z[(q, p)] = acc;
+            }
+        }
+        let zg = DVector::from_fn(nl, |q, _| dot(col(q), gp.as_slice()));
+        (z, zg)
+    }
+
+    /// `V⁻¹ rhs` (rhs and result in joint order).
+    fn solve(&self, rhs: &DVector<f64>) -> Vec<f64> {
+        let r = self.order.len();
+        let xp = self
+            .ch
+            .solve(&DVector::from_fn(r, |a, _| rhs[self.order[a]]));
+        let mut x = vec![0.0; r];
+        for (a, &i) in self.order.iter().enumerate() {
+            x[i] = xp[a];
+        }
+        x
+    }
 }
 
 fn dot6(a: &[f64; 6], b: &[f64; 6]) -> f64 {
@@ -1287,6 +1364,13 @@ pub fn levenberg_marquardt(
         rec.seconds = start.elapsed().as_secs_f64();
         let ctl = observer(&rec);
         history.push(rec);
+        let pw = opts.plateau_window;
+        if stop_reason.is_none() && pw > 0 && history.len() > pw {
+            let old = history[history.len() - 1 - pw].cost;
+            if old - cost <= opts.plateau_reduction * old {
+                stop_reason = Some(Termination::SmallReduction);
+            }
+        }
         if let Some(t) = stop_reason {
             termination = t;
             break;
@@ -1313,30 +1397,21 @@ pub fn levenberg_marquardt(
 }
 
 impl Problem {
-    /// Per row of a frame's coupling block `W` (4 per free axis, then the range penalty's
-    /// frame-1 angles): the angle columns where it can be non-zero. An axis couples with
-    /// the angles of every chain it belongs to; a frame-1 angle `c_i` with angle `i` only.
-    pub(crate) fn coupling_pattern(&self) -> Vec<Vec<usize>> {
+    /// The order in which a frame's angles are eliminated ([`FrameElimination`]): for each
+    /// branch in turn the joints used by that branch only, then the joints shared by several
+    /// branches (the common chain); and how many come before the shared ones.
+    pub(crate) fn elimination_order(&self) -> (Vec<usize>, usize) {
         let r = self.n_joints();
-        let nf = 4 * self.n_free();
-        let mut nz = vec![Vec::new(); self.n_global()];
-        for j in 0..r {
-            let Some(ac) = self.axis_col[j] else { continue };
-            let mut cols = vec![false; r];
-            for chain in self.chains.iter().filter(|c| c.contains(&j)) {
-                for &c in chain {
-                    cols[c] = true;
-                }
-            }
-            let list: Vec<usize> = (0..r).filter(|&c| cols[c]).collect();
-            for a in 0..4 {
-                nz[4 * ac + a] = list.clone();
-            }
+        let uses: Vec<usize> = (0..r)
+            .map(|j| self.chains.iter().filter(|c| c.contains(&j)).count())
+            .collect();
+        let mut order: Vec<usize> = (0..r).filter(|&j| uses[j] == 0).collect();
+        for chain in &self.chains {
+            order.extend(chain.iter().copied().filter(|&j| uses[j] == 1));
         }
-        for i in 0..self.n_offsets() {
-            nz[nf + i] = vec![i];
-        }
-        nz
+        let single = order.len();
+        order.extend((0..r).filter(|&j| uses[j] > 1));
+        (order, single)
     }
 
     /// The reduced (Schur) matrix `U − Σ_j W_j V_j⁻¹ W_jᵀ` without damping (the per-frame
@@ -1574,5 +1649,39 @@ mod tests {
             levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue).unwrap();
         assert!(sum.final_cost < c1, "{:e} vs {c1:e}", sum.final_cost);
         assert_eq!(st3.offsets.len(), p.n_joints());
+    }
+
+    #[test]
+    fn plateau_stop_ends_the_run_at_the_first_window_below_the_reduction() {
+        let (p, st) = setup();
+        let plain = LmOptions {
+            max_iterations: 60,
+            ..LmOptions::default()
+        };
+        let (_, full) =
+            levenberg_marquardt(&p, st.clone(), None, &plain, &mut |_| Control::Continue).unwrap();
+        let opts = LmOptions {
+            plateau_window: 3,
+            plateau_reduction: 0.5,
+            ..plain.clone()
+        };
+        let (_, sum) =
+            levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue).unwrap();
+        assert_eq!(sum.termination, Termination::SmallReduction);
+        let h: Vec<f64> = sum.history.iter().map(|x| x.cost).collect();
+        let n = h.len();
+        assert!(n > 3 && n < full.iterations, "{n} vs {}", full.iterations);
+        // Stopped at the first window whose reduction is at most half, not before.
+        assert!(h[n - 4] - h[n - 1] <= 0.5 * h[n - 4]);
+        for e in 3..n - 1 {
+            assert!(h[e - 3] - h[e] > 0.5 * h[e - 3], "window ending at {e}");
+        }
+        // The same path as the plain run up to there.
+        assert_eq!(sum.history[n - 1].cost, full.history[n - 1].cost);
+        let bad = LmOptions {
+            plateau_reduction: 1.0,
+            ..opts
+        };
+        assert!(bad.validate().is_err());
     }
 }

@@ -489,6 +489,18 @@ impl Problem {
         }
         let chain = &self.chains[k];
         let n = chain.len();
+        if !jac {
+            // The residual alone: the product, without the prefixes the derivatives need.
+            let mut e = ti;
+            for &i in chain {
+                e = e * exp_revolute(&axes[i].line(), th[i]);
+            }
+            return Some(Block {
+                r: self.residual_of(&(e * self.t1[k])),
+                jt: Vec::new(),
+                jl: Vec::new(),
+            });
+        }
         let mut lines = Vec::with_capacity(n);
         let mut exps = Vec::with_capacity(n);
         for &i in chain {
@@ -506,23 +518,8 @@ impl Problem {
         let sigma = if e_full.real.w < 0.0 { -1.0 } else { 1.0 };
         let ell = self.rot_scale;
         let rc = e_full.real.conjugate();
-        let tr = e_full.dual * rc * 2.0;
         let roll = if self.ignore_roll { 0.0 } else { 1.0 };
-        let r = [
-            2.0 * ell * sigma * e_full.real.i,
-            2.0 * ell * sigma * e_full.real.j,
-            2.0 * ell * sigma * e_full.real.k * roll,
-            tr.i,
-            tr.j,
-            tr.k,
-        ];
-        if !jac {
-            return Some(Block {
-                r,
-                jt: Vec::new(),
-                jl: Vec::new(),
-            });
-        }
+        let r = self.residual_of(&e_full);
         let d_res = |de: DualQuat| -> [f64; 6] {
             let t = (de.dual * rc + e_full.dual * de.real.conjugate()) * 2.0;
             [
@@ -535,7 +532,11 @@ impl Problem {
             ]
         };
         let mut jt = vec![[0.0; 6]; n];
-        let mut jl = vec![[[0.0; 6]; 4]; n];
+        let mut jl = if axis_jac {
+            vec![[[0.0; 6]; 4]; n]
+        } else {
+            Vec::new()
+        };
         // suffix · T_1, built from the distal end.
         let mut right = self.t1[k];
         for c in (0..n).rev() {
@@ -552,6 +553,24 @@ impl Problem {
             right = exps[c] * right;
         }
         Some(Block { r, jt, jl })
+    }
+
+    /// The residual of a block whose error displacement (model times measured inverse) is
+    /// `e`: `2ℓσ` times the rotation's vector part (σ the sign that picks the cover nearest
+    /// the identity), then the translation `2 e_ε ẽ`.
+    fn residual_of(&self, e: &DualQuat) -> [f64; 6] {
+        let sigma = if e.real.w < 0.0 { -1.0 } else { 1.0 };
+        let s = 2.0 * self.rot_scale * sigma;
+        let tr = e.dual * e.real.conjugate() * 2.0;
+        let roll = if self.ignore_roll { 0.0 } else { 1.0 };
+        [
+            s * e.real.i,
+            s * e.real.j,
+            s * e.real.k * roll,
+            tr.i,
+            tr.j,
+            tr.k,
+        ]
     }
 
     /// Sum of squared residuals of the data (no prior), and the number of observed blocks.

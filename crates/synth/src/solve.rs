@@ -132,6 +132,11 @@ fn default_hop_sizes() -> Vec<f64> {
 /// ([`hop`]), with its own budget of `FINISHING_HOPS`.
 const NEAR_EXACT_RMS: f64 = 1e-6;
 
+/// The default plateau stop of the solve's runs ([`LmOptions::plateau_window`]): less than
+/// 0.1 % in 10 iterations.
+const PLATEAU_WINDOW: usize = 10;
+const PLATEAU_REDUCTION: f64 = 1e-3;
+
 /// Hops allowed from near-exact fits, besides `axis_hops`.
 const FINISHING_HOPS: usize = 20;
 
@@ -144,6 +149,8 @@ impl Default for SolveOptions {
         Self {
             lm: LmOptions {
                 inner_iterations: 10,
+                plateau_window: PLATEAU_WINDOW,
+                plateau_reduction: PLATEAU_REDUCTION,
                 ..LmOptions::default()
             },
             rot_scale: 50.0,
@@ -429,7 +436,6 @@ pub fn hop(
     rng: &mut rand_chacha::ChaCha8Rng,
     observer: &mut dyn FnMut(usize, &Iteration) -> Control,
 ) -> Result<(State, Vec<LmSummary>, bool), Error> {
-    use rand::Rng;
     let mut h = Hopper {
         problem,
         opts,
@@ -445,50 +451,8 @@ pub fn hop(
     if h.done(&st) || (opts.angle_starts == 0 && opts.axis_hops == 0) {
         return Ok((st, h.runs, false));
     }
-    let mut st = h.angle_rounds(st)?;
-    // Hops from a near-exact fit (RMS ≤ 1e-6 mm) finish a convergence that the nearly
-    // singular Jacobian of a (nearly) square system makes slow; they have their own budget.
-    let (mut hops, mut finishing) = (0, 0);
-    for k in 0.. {
-        let err = rms(problem, &st).0;
-        if err <= opts.accept_rms || h.stopped {
-            break;
-        }
-        if err <= NEAR_EXACT_RMS {
-            if finishing >= FINISHING_HOPS || opts.axis_hops == 0 {
-                break;
-            }
-            finishing += 1;
-        } else {
-            if hops >= opts.axis_hops {
-                break;
-            }
-            hops += 1;
-        }
-        let c0 = problem.cost(&st, None);
-        // Measured at the axis minima: the worst axis error is 15-30 rad per mm of the RMS
-        // nail error; the hop is scaled to it.
-        let base = (HOP_RAD_PER_MM * err).clamp(1e-4, 0.05);
-        let size = base * opts.hop_sizes[k % opts.hop_sizes.len()];
-        let mut cand = st.clone();
-        for (a, free) in cand.axes.iter_mut().zip(&problem.free) {
-            if *free {
-                let d = [
-                    h.rng.random_range(-size..size),
-                    h.rng.random_range(-size..size),
-                    30.0 * h.rng.random_range(-size..size),
-                    30.0 * h.rng.random_range(-size..size),
-                ];
-                *a = a.retract(&d);
-            }
-        }
-        let starts = random_starts(problem, &cand, opts.angle_starts, h.rng);
-        let cand = problem.optimise_angles_from(cand, &starts, 100);
-        let (s2, c1) = h.run(cand)?;
-        if c1 < c0 {
-            st = h.angle_rounds(s2)?;
-        }
-    }
+    let st = h.angle_rounds(st)?;
+    let st = h.axis_hops(st)?;
     Ok((st, h.runs, h.stopped))
 }
 
@@ -508,16 +472,72 @@ impl Hopper<'_> {
         rms(self.problem, st).0 <= self.opts.accept_rms
     }
 
-    /// One prior-free run from `cand` (its summary kept): the state and its cost.
-    fn run(&mut self, cand: State) -> Result<(State, f64), Error> {
+    /// One prior-free run from `cand` (its summary kept), with or without the plateau
+    /// stop: the state and its cost.
+    fn run(&mut self, cand: State, plateau: bool) -> Result<(State, f64), Error> {
         let rn = self.runs.len();
         let obs = &mut *self.observer;
-        let (s2, sum) =
-            levenberg_marquardt(self.problem, cand, None, &self.lm, &mut |it| obs(rn, it))?;
+        let lm = LmOptions {
+            plateau_window: if plateau { self.lm.plateau_window } else { 0 },
+            ..self.lm.clone()
+        };
+        let (s2, sum) = levenberg_marquardt(self.problem, cand, None, &lm, &mut |it| obs(rn, it))?;
         let c = sum.final_cost;
         self.stopped |= sum.termination == crate::Termination::Stopped;
         self.runs.push(sum);
         Ok((s2, c))
+    }
+
+    /// Axis hops (kind 2 of [`hop`]) and finishing hops, each followed by angle hops when
+    /// it helped.
+    fn axis_hops(&mut self, mut st: State) -> Result<State, Error> {
+        use rand::Rng;
+        // Hops from a near-exact fit (RMS ≤ 1e-6 mm) finish a convergence that the nearly
+        // singular Jacobian of a (nearly) square system makes slow; they have their own budget.
+        let (mut hops, mut finishing) = (0, 0);
+        for k in 0.. {
+            let err = rms(self.problem, &st).0;
+            if err <= self.opts.accept_rms || self.stopped {
+                break;
+            }
+            if err <= NEAR_EXACT_RMS {
+                if finishing >= FINISHING_HOPS || self.opts.axis_hops == 0 {
+                    break;
+                }
+                finishing += 1;
+            } else {
+                if hops >= self.opts.axis_hops {
+                    break;
+                }
+                hops += 1;
+            }
+            let c0 = self.problem.cost(&st, None);
+            // Measured at the axis minima: the worst axis error is 15-30 rad per mm of the RMS
+            // nail error; the hop is scaled to it.
+            let base = (HOP_RAD_PER_MM * err).clamp(1e-4, 0.05);
+            let size = base * self.opts.hop_sizes[k % self.opts.hop_sizes.len()];
+            let mut cand = st.clone();
+            for (a, free) in cand.axes.iter_mut().zip(&self.problem.free) {
+                if *free {
+                    let d = [
+                        self.rng.random_range(-size..size),
+                        self.rng.random_range(-size..size),
+                        30.0 * self.rng.random_range(-size..size),
+                        30.0 * self.rng.random_range(-size..size),
+                    ];
+                    *a = a.retract(&d);
+                }
+            }
+            let starts = random_starts(self.problem, &cand, self.opts.angle_starts, self.rng);
+            let cand = self.problem.optimise_angles_from(cand, &starts, 100);
+            // From a near-exact fit the run must finish a slow convergence: no plateau stop
+            // (measured at m = 27: with it, 3 of 8 recovered subjects ended at 1e-7 mm RMS).
+            let (s2, c1) = self.run(cand, err > NEAR_EXACT_RMS)?;
+            if c1 < c0 {
+                st = self.angle_rounds(s2)?;
+            }
+        }
+        Ok(st)
     }
 
     /// Angle hops (kind 1 of [`hop`]) until a round no longer lowers the cost by 0.1 %.
@@ -526,13 +546,15 @@ impl Hopper<'_> {
             return Ok(st);
         }
         for _ in 0..20 {
-            if self.done(&st) || self.stopped {
+            // A near-exact fit has no frame in a wrong basin left to move (measured: three
+            // rounds from 9e-13 mm RMS in a row that changed nothing, 0.3 s at m = 50).
+            if rms(self.problem, &st).0 <= NEAR_EXACT_RMS || self.stopped {
                 break;
             }
             let c0 = self.problem.cost(&st, None);
             let starts = random_starts(self.problem, &st, self.opts.angle_starts, self.rng);
             let cand = self.problem.optimise_angles_from(st.clone(), &starts, 100);
-            let (s2, c1) = self.run(cand)?;
+            let (s2, c1) = self.run(cand, true)?;
             if c1 < c0 {
                 st = s2;
             }

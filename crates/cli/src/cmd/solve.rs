@@ -30,7 +30,9 @@ absolute angles the relative ones imply (--range-weight), then, while the fit is
 (RMS above 1e-12 mm), basin hopping: every frame's angles re-solved with the axes held from \
 --angle-starts random points in the joint ranges, the best kept, and another run, while that \
 helps; then --axis-hops random perturbations of all axes (sized by the RMS error, \
---hop-sizes), each followed by the same re-solve and a run, kept when the cost drops. With \
+--hop-sizes), each followed by the same re-solve and a run, kept when the cost drops. Runs end \
+at a plateau (less than 0.1 % lower cost in 10 iterations; --plateau), except those that finish \
+a near-exact fit (RMS below 1e-6 mm). With \
 --restarts N, up to N more attempts from perturbed angles.\n\n\
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
@@ -114,6 +116,11 @@ pub struct Args {
     /// default 1,0.3,3).
     #[arg(long, value_delimiter = ',', value_name = "X,...")]
     pub hop_sizes: Vec<f64>,
+    /// Plateau stop of the runs: a run ends when its cost fell by less than REDUCTION
+    /// (relative) over its last WINDOW iterations (0,0: off; default 10,0.001; runs that
+    /// finish a near-exact fit never use it).
+    #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
+    pub plateau: Vec<f64>,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -246,6 +253,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if !a.hop_sizes.is_empty() {
         opts.hop_sizes = a.hop_sizes.clone();
+    }
+    match a.plateau.as_slice() {
+        [] => {}
+        [w, r] if *w >= 0.0 && w.fract() == 0.0 => {
+            opts.lm.plateau_window = *w as usize;
+            opts.lm.plateau_reduction = *r;
+        }
+        other => bail!(
+            "--plateau {other:?}: expected WINDOW,REDUCTION (a whole number of iterations and a relative reduction in [0, 1))"
+        ),
     }
     opts.seed = a.seed;
     opts.validate()?;

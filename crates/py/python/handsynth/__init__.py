@@ -265,6 +265,8 @@ def solve(
     angle_starts: int = _LM["angle_starts"],
     axis_hops: int = _LM["axis_hops"],
     hop_sizes: Sequence[float] = tuple(_LM["hop_sizes"]),
+    plateau_window: int = _LM["plateau_window"],
+    plateau_reduction: float = _LM["plateau_reduction"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -290,6 +292,8 @@ def solve(
         angle_starts=angle_starts,
         axis_hops=axis_hops,
         hop_sizes=list(hop_sizes),
+        plateau_window=plateau_window,
+        plateau_reduction=plateau_reduction,
         progress=progress,
     )
 
