@@ -226,3 +226,25 @@ fn solve_refuses_negative_noise_and_noise_without_truth() {
         "{e}"
     );
 }
+
+#[test]
+fn solve_refuses_bad_restart_scales_and_plateau() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let t = dir.path().join("t.json");
+    ok(&["gen-data", "--poses", "30", "-o", s(&t)]);
+    let out = dir.path().join("o");
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--restart-scales", "0.9,big"]);
+    assert!(e.contains("--restart-scales") && e.contains("`big`"), "{e}");
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--restart-scales=-1"]);
+    assert!(
+        e.contains("restart scales must be finite and positive"),
+        "{e}"
+    );
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--plateau", "2.5,0.1"]);
+    assert!(
+        e.contains("--plateau") && e.contains("WINDOW,REDUCTION"),
+        "{e}"
+    );
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--plateau", "10,1"]);
+    assert!(e.contains("plateau reduction must be in [0, 1)"), "{e}");
+}

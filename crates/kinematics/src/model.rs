@@ -211,11 +211,50 @@ impl TreeModel {
         Some(m)
     }
 
+    /// The model scaled by `s` about its base origin: every axis moved to `s` times its
+    /// position (directions kept) and every tool's translation scaled (rotations kept); the
+    /// joint ranges are unchanged. A uniformly larger or smaller hand.
+    pub fn scaled(&self, s: f64) -> TreeModel {
+        let mut m = self.clone();
+        for j in m.joints_mut() {
+            j.axis = Line::from_point_dir(&(j.axis.point() * s), j.axis.direction());
+        }
+        for b in &mut m.branches {
+            b.tool = DualQuat::from_rotation_translation(
+                &b.tool.rotation(),
+                &(b.tool.translation() * s),
+            );
+        }
+        m
+    }
+
     /// Lower and upper limits in the global order.
     pub fn limits(&self) -> (Vec<f64>, Vec<f64>) {
         (
             self.joints().map(|j| j.lower).collect(),
             self.joints().map(|j| j.upper).collect(),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{fk_all, nominal_hand};
+
+    #[test]
+    fn a_scaled_model_moves_like_the_model_at_scale() {
+        let h = nominal_hand();
+        let s = h.scaled(1.1);
+        s.validate().expect("a valid model");
+        let q: Vec<f64> = h
+            .joints()
+            .enumerate()
+            .map(|(i, j)| j.lower + (j.upper - j.lower) * ((i as f64 * 0.37) % 1.0))
+            .collect();
+        for (a, b) in fk_all(&h, &q).iter().zip(fk_all(&s, &q)) {
+            assert!((a.translation() * 1.1 - b.translation()).norm() < 1e-9);
+            assert!(a.rotation().angle_to(&b.rotation()) < 1e-12);
+        }
+        assert_eq!(s.limits(), h.limits());
     }
 }

@@ -69,6 +69,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
             .collect::<Vec<_>>(),
     )?;
     d.set_item("restarts", o.restarts)?;
+    d.set_item("restart_scales", o.restart_scales.clone())?;
     d.set_item("restart_sigma", o.restart_sigma)?;
     d.set_item("accept_rms", o.accept_rms)?;
     d.set_item("seed", o.seed)?;
@@ -353,6 +354,10 @@ fn progress_dict<'py>(
 ///     Branch groups solved one after another before the joint solve (thesis §5.2.1).
 /// restarts : int
 ///     Extra attempts from perturbed angles when the RMS error exceeds ``accept_rms``.
+/// restart_scales : sequence of float
+///     When no attempt fits exactly (RMS above ``accept_rms``): the whole strategy again
+///     from the initial model scaled about its base origin by each factor in turn; the
+///     lowest cost wins. Empty: none.
 /// restart_sigma : float
 ///     Standard deviation (rad) of the restart perturbation.
 /// accept_rms : float
@@ -398,7 +403,8 @@ fn progress_dict<'py>(
 #[pyo3(signature = (
     task, model, *, tolerance = None, max_iterations = None, jacobian = None, linear = None,
     initial_lambda = None, cost_floor = None, inner_iterations = None, rot_scale = None,
-    prior_schedule = None, stages = None, restarts = None, restart_sigma = None,
+    prior_schedule = None, stages = None, restarts = None, restart_scales = None,
+    restart_sigma = None,
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
     plateau_window = None, plateau_reduction = None, progress = None
@@ -419,6 +425,7 @@ pub fn solve(
     prior_schedule: Option<Vec<f64>>,
     stages: Option<Vec<Vec<String>>>,
     restarts: Option<usize>,
+    restart_scales: Option<Vec<f64>>,
     restart_sigma: Option<f64>,
     accept_rms: Option<f64>,
     seed: Option<u64>,
@@ -468,6 +475,9 @@ pub fn solve(
     }
     if let Some(v) = restarts {
         o.restarts = v;
+    }
+    if let Some(v) = restart_scales {
+        o.restart_scales = v;
     }
     if let Some(v) = restart_sigma {
         o.restart_sigma = v;

@@ -54,6 +54,14 @@ fn main() {
         opts.lm.plateau_window = v[0].parse().unwrap();
         opts.lm.plateau_reduction = v[1].parse().unwrap();
     }
+    if let Ok(s) = std::env::var("RSCALES") {
+        // Comma-separated restart scales; empty: none.
+        opts.restart_scales = s
+            .split(',')
+            .filter(|x| !x.is_empty())
+            .map(|x| x.parse().unwrap())
+            .collect();
+    }
     if let Ok(s) = std::env::var("RESTARTS") {
         opts.restarts = s.parse().unwrap();
     }

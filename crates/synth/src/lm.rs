@@ -98,7 +98,7 @@ pub struct LmOptions {
     pub geodesic: bool,
     /// Plateau stop: end the run (as [`Termination::SmallReduction`]) when the cost fell by
     /// less than `plateau_reduction` (relative) over the last `plateau_window` iterations.
-    /// 0: off. Basin hopping ([`crate::solve::hop`]) ends runs this way: a run that creeps
+    /// 0: off. The solve's basin hopping ends runs this way: a run that creeps
     /// along a plateau is better replaced by the next hop (measured: ~40 % of a solve's
     /// iterations were 200-iteration runs that lowered the cost by less than 1 %).
     #[serde(default)]

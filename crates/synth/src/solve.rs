@@ -38,7 +38,15 @@
 //!    followed by the same angle re-solve and a run, kept when the cost drops. Measured
 //!    (session 3): most local minima of the joint problem hold a few frames in a wrong
 //!    basin of their inverse kinematics; the rest lie within about 0.01 rad and 0.2 mm of
-//!    the subject. See BENCHMARKS.md for the recovery rates with and without it.
+//!    the subject. See BENCHMARKS.md for the recovery rates with and without it. Runs end
+//!    at a plateau (`lm.plateau_window`/`plateau_reduction`, default less than 0.1 % in 10
+//!    iterations), except those that finish a near-exact fit (RMS ≤ 1e-6 mm): the next hop
+//!    replaces a run creeping along a plateau (measured: ~40 % of all iterations were such
+//!    runs).
+//! 8. While no attempt fits to `accept_rms`: steps 1 and 3-7 again from the initial model
+//!    scaled about its base origin by each of `restart_scales` in turn (default 0.92, 1.08,
+//!    0.85, 1.15: a uniformly smaller or larger hand), the lowest cost kept. Measured
+//!    (session 5): the m = 50 recovery from 18 to 20 of 20, m = 27 from 7 to 12 of 20.
 
 use std::time::Instant;
 
@@ -74,6 +82,11 @@ pub struct SolveOptions {
     pub stages: Vec<Stage>,
     /// Extra runs from perturbed angles when the fit is poor.
     pub restarts: usize,
+    /// Further attempts when every attempt so far ended above `accept_rms`: the whole
+    /// strategy again from the initial model scaled about its base origin by each factor in
+    /// turn ([`TreeModel::scaled`]); the lowest cost wins. Empty: none.
+    #[serde(default = "default_restart_scales")]
+    pub restart_scales: Vec<f64>,
     /// Standard deviation of the restart perturbation, rad.
     pub restart_sigma: f64,
     /// RMS nail position error (mm) below which a run is accepted without restarts or
@@ -114,6 +127,13 @@ pub struct SolveOptions {
 
 fn default_prior_tolerance() -> f64 {
     1e-10
+}
+
+/// Measured (session 5, `recovery` example, 20 subjects): at m = 50 the two subjects whose
+/// first attempt ends in a local minimum are recovered from 0.85 / 1.15 (not from 0.92 /
+/// 1.08); at m = 27 the recovery went from 7 to 11 of 20 with 0.92 and 1.08 alone.
+fn default_restart_scales() -> Vec<f64> {
+    vec![0.92, 1.08, 0.85, 1.15]
 }
 
 fn default_angle_starts() -> usize {
@@ -157,6 +177,7 @@ impl Default for SolveOptions {
             prior_schedule: vec![1.0, 1e-1, 1e-2, 1e-3, 1e-4, 0.0],
             stages: Vec::new(),
             restarts: 0,
+            restart_scales: default_restart_scales(),
             restart_sigma: 0.05,
             accept_rms: 1e-12,
             seed: 1,
@@ -220,6 +241,15 @@ impl SolveOptions {
             return Err(Error::InvalidOptions(
                 "axis hop sizes must be finite and positive, at least one when hopping".into(),
             ));
+        }
+        if let Some(x) = self
+            .restart_scales
+            .iter()
+            .find(|x| !(**x > 0.0 && x.is_finite()))
+        {
+            return Err(Error::InvalidOptions(format!(
+                "restart scales must be finite and positive, got {x}"
+            )));
         }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
@@ -587,62 +617,70 @@ pub fn solve(
             opts.range_weight,
         )));
     }
-    let initial = initialise(init, task, opts.rot_scale)?;
-    let prior_axes = initial.state.axes.clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
     let normal = Normal::new(0.0, opts.restart_sigma.max(1e-300))
         .map_err(|e| Error::InvalidOptions(e.to_string()))?;
-    let mut best: Option<(State, Vec<LmSummary>, f64)> = None;
+    let mut best: Option<(State, Vec<LmSummary>, f64, Initial)> = None;
     let mut attempts = 0;
     let mut stopped = false;
-    for a in 0..=opts.restarts {
-        let st0 = if a == 0 {
-            initial.state.clone()
+    let scales = std::iter::once(1.0).chain(opts.restart_scales.iter().copied());
+    'scales: for scale in scales {
+        // The initial model at this scale (1: as given; a real hand's lengths differ from
+        // the nominal one's by about ±15 %).
+        let scaled_init;
+        let init_s = if scale == 1.0 {
+            init
         } else {
-            let mut s = initial.state.clone();
-            for f in &mut s.angles {
-                for x in f.iter_mut() {
-                    *x += normal.sample(&mut rng);
-                }
-            }
-            s
+            scaled_init = init.scaled(scale);
+            &scaled_init
         };
-        attempts += 1;
-        let (st, runs, stop) = attempt(&mut problem, st0, &prior_axes, opts, &mut |run, it| {
-            observer(&Progress {
-                attempt: a,
-                run,
-                iteration: it,
-            })
-        })?;
-        let (st, runs, stop) = if stop {
-            (st, runs, true)
-        } else {
-            hop(&problem, st, runs, opts, &mut rng, &mut |run, it| {
+        let initial = initialise(init_s, task, opts.rot_scale)?;
+        let prior_axes = initial.state.axes.clone();
+        for a in 0..=opts.restarts {
+            let st0 = if a == 0 {
+                initial.state.clone()
+            } else {
+                let mut s = initial.state.clone();
+                for f in &mut s.angles {
+                    for x in f.iter_mut() {
+                        *x += normal.sample(&mut rng);
+                    }
+                }
+                s
+            };
+            let attempt_no = attempts;
+            attempts += 1;
+            let mut obs = |run: usize, it: &Iteration| {
                 observer(&Progress {
-                    attempt: a,
+                    attempt: attempt_no,
                     run,
                     iteration: it,
                 })
-            })?
-        };
-        let c = problem.cost(&st, None);
-        if best.as_ref().is_none_or(|b| c < b.2) {
-            best = Some((st, runs, c));
-        }
-        if stop {
-            stopped = true;
-            break;
-        }
-        let bs = &best
-            .as_ref()
-            .map(|b| rms(&problem, &b.0))
-            .unwrap_or((f64::INFINITY, 0.0));
-        if bs.0 <= opts.accept_rms {
-            break;
+            };
+            let (st, runs, stop) = attempt(&mut problem, st0, &prior_axes, opts, &mut obs)?;
+            let (st, runs, stop) = if stop {
+                (st, runs, true)
+            } else {
+                hop(&problem, st, runs, opts, &mut rng, &mut obs)?
+            };
+            let c = problem.cost(&st, None);
+            if best.as_ref().is_none_or(|b| c < b.2) {
+                best = Some((st, runs, c, initial.clone()));
+            }
+            if stop {
+                stopped = true;
+                break 'scales;
+            }
+            let bs = best
+                .as_ref()
+                .map(|b| rms(&problem, &b.0))
+                .unwrap_or((f64::INFINITY, 0.0));
+            if bs.0 <= opts.accept_rms {
+                break 'scales;
+            }
         }
     }
-    let Some((state, runs, cost)) = best else {
+    let Some((state, runs, cost, initial)) = best else {
         return Err(Error::Numerical("no attempt was made".into()));
     };
     // Identifiability is about what the data determine: without the range penalty (and

@@ -604,9 +604,11 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     let mut curve: Vec<(f64, f64)> = Vec::new();
     // Tracked poses carry the tracker's noise (about 0.5 mm here): hopping between axis
     // minima only refits that noise (measured on this demo: 9.4 s -> 60 s, RMS 0.051 ->
-    // 0.032 mm, the axes no closer to the truth). The angle hops stay on.
+    // 0.032 mm, the axes no closer to the truth). The angle hops stay on. Noisy poses never
+    // fit to `accept_rms`, so the attempts from a scaled hand would always run: off too.
     let mut solve_opts = SolveOptions {
         axis_hops: 0,
+        restart_scales: Vec::new(),
         ..SolveOptions::default()
     };
     if let Some(r) = a.restarts {

@@ -33,7 +33,9 @@ helps; then --axis-hops random perturbations of all axes (sized by the RMS error
 --hop-sizes), each followed by the same re-solve and a run, kept when the cost drops. Runs end \
 at a plateau (less than 0.1 % lower cost in 10 iterations; --plateau), except those that finish \
 a near-exact fit (RMS below 1e-6 mm). With \
---restarts N, up to N more attempts from perturbed angles.\n\n\
+--restarts N, up to N more attempts from perturbed angles; then, while no attempt fits exactly, \
+the same again from the initial model scaled by 0.92, 1.08, 0.85 and 1.15 in turn, the lowest \
+cost kept (--restart-scales; noisy data never fit exactly, so there they always run).\n\n\
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
@@ -87,6 +89,12 @@ pub struct Args {
     /// Restarts when the fit is not exact.
     #[arg(long = "restarts")]
     pub restarts: Option<usize>,
+    /// When no attempt fits exactly: the whole strategy again from the initial model scaled
+    /// about its base origin by each factor in turn, the lowest cost kept (default
+    /// 0.92,1.08,0.85,1.15; "none": no such attempts; noisy data never fit exactly, so there
+    /// they always run).
+    #[arg(long, value_name = "S,...|none")]
+    pub restart_scales: Option<String>,
     /// Prior weights toward the initial model, one LM run each, relaxed in this order
     /// (comma list; default 1,0.1,0.01,0.001,0.0001,0).
     #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
@@ -228,6 +236,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(i) = a.iterate {
         opts.lm.max_iterations = i;
+    }
+    if let Some(v) = &a.restart_scales {
+        opts.restart_scales = if v.trim() == "none" {
+            Vec::new()
+        } else {
+            v.split(',')
+                .map(|x| {
+                    x.trim().parse::<f64>().map_err(|_| {
+                        anyhow::anyhow!(
+                            "--restart-scales {v}: `{x}` is not a number (expected S,... or none)"
+                        )
+                    })
+                })
+                .collect::<anyhow::Result<Vec<f64>>>()?
+        };
     }
     if let Some(r) = a.restarts {
         opts.restarts = r;
@@ -535,10 +558,14 @@ truth, and this task has none (write it with `handsynth gen-data`, which embeds 
     }
     let total = (noise.levels * noise.repetitions) as u64;
     let bar = indicatif::ProgressBar::new(total);
-    // App. A measures the plain local solver: no inner iterations unless asked for.
+    // App. A measures the plain local solver: no inner iterations and no plateau stop
+    // unless asked for.
     let mut lm = opts.lm.clone();
     if a.inner.is_none() {
         lm.inner_iterations = 0;
+    }
+    if a.plateau.is_empty() {
+        lm.plateau_window = 0;
     }
     let runs = noise_experiment(task, &lm, opts.rot_scale, noise, &mut |_, _, r| {
         bar.inc(1);
