@@ -26,7 +26,8 @@ def test_solution_is_consistent_with_the_data(synthetic):
     """Checks the binding, not the solver's basin: a short solve, its outputs recomputed."""
     truth, q, task = synthetic
     seen = []
-    sol = hs.solve(task, hs.nominal_hand(), restarts=0, max_iterations=10, progress=seen.append)
+    sol = hs.solve(task, hs.nominal_hand(), restarts=0, restart_scales=[], max_iterations=10,
+                   progress=seen.append)
     assert not sol.stopped and not sol.interrupted and sol.attempts == 1
     assert sol.angles.shape == (30, 26) and not sol.angles[0].any()
     assert sol.model.dof == 26 and sol.model.branches == task.branches
@@ -60,13 +61,9 @@ def test_solution_is_consistent_with_the_data(synthetic):
     assert "dof=26" in repr(sol)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="30 frames is close to the minimal 27, where the default strategy (with basin hopping, "
-    "session 3) recovers about half of the generic subjects (19/20 at 50 frames): this one ends "
-    "at rms 3.5e-3 mm, axes 0.43 rad off (issue 3). Remove this marker when it is recovered.",
-)
 def test_solve_recovers_a_generic_subject(synthetic):
+    """30 frames, close to the minimal 27: the default strategy's first attempt ends at
+    3.5e-3 mm (axes 0.43 rad off); an attempt from a scaled nominal hand recovers it."""
     truth, q, task = synthetic
     sol = hs.solve(task, hs.nominal_hand(), restarts=0)
     assert sol.rms_position < 1e-6, sol
