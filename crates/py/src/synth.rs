@@ -145,7 +145,7 @@ impl PySolution {
         self.sol.seconds
     }
 
-    /// Attempts made (1 + restarts used).
+    /// Attempts made (1 + the restarts and scaled attempts used).
     #[getter]
     fn attempts(&self) -> usize {
         self.sol.attempts

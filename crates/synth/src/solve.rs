@@ -289,7 +289,7 @@ pub struct Solution {
     pub initial: Initial,
     /// Every LM run, in order (of the attempt kept).
     pub runs: Vec<LmSummary>,
-    /// Number of attempts made (1 + restarts used).
+    /// Number of attempts made (1 + the restarts and scaled attempts used).
     pub attempts: usize,
     /// Final cost `½ Σ r²` (no prior).
     pub cost: f64,
