@@ -247,4 +247,14 @@ fn solve_refuses_bad_restart_scales_and_plateau() {
     );
     let e = fails(&["solve", s(&t), "-o", s(&out), "--plateau", "10,1"]);
     assert!(e.contains("plateau reduction must be in [0, 1)"), "{e}");
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--prior-plateau", "3"]);
+    assert!(
+        e.contains("--prior-plateau") && e.contains("WINDOW,REDUCTION"),
+        "{e}"
+    );
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--prior-plateau", "3,1.5"]);
+    assert!(
+        e.contains("prior runs' plateau reduction must be in [0, 1)"),
+        "{e}"
+    );
 }

@@ -81,6 +81,9 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("hop_sizes", o.hop_sizes.clone())?;
     d.set_item("plateau_window", o.lm.plateau_window)?;
     d.set_item("plateau_reduction", o.lm.plateau_reduction)?;
+    d.set_item("prior_plateau_window", o.prior_plateau_window)?;
+    d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
+    d.set_item("per_branch_starts", o.per_branch_starts)?;
     Ok(d)
 }
 
@@ -389,6 +392,15 @@ fn progress_dict<'py>(
 ///     near-exact fit never use it); 0: off.
 /// plateau_reduction : float
 ///     See ``plateau_window``; in [0, 1).
+/// prior_plateau_window : int
+///     The same for the runs with the prior on (they only steer toward the anatomical
+///     basin); 0: off.
+/// prior_plateau_reduction : float
+///     See ``prior_plateau_window``; in [0, 1).
+/// per_branch_starts : bool
+///     Angle re-solves start each branch's own joints from every random point with the
+///     shared (wrist) joints held and keep each branch's best start, then polish the whole
+///     frame; False: every joint of a frame from the same random point.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -407,7 +419,8 @@ fn progress_dict<'py>(
     restart_sigma = None,
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
-    plateau_window = None, plateau_reduction = None, progress = None
+    plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
+    prior_plateau_reduction = None, per_branch_starts = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -437,6 +450,9 @@ pub fn solve(
     hop_sizes: Option<Vec<f64>>,
     plateau_window: Option<usize>,
     plateau_reduction: Option<f64>,
+    prior_plateau_window: Option<usize>,
+    prior_plateau_reduction: Option<f64>,
+    per_branch_starts: Option<bool>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -511,6 +527,15 @@ pub fn solve(
     }
     if let Some(v) = plateau_reduction {
         o.lm.plateau_reduction = v;
+    }
+    if let Some(v) = prior_plateau_window {
+        o.prior_plateau_window = v;
+    }
+    if let Some(v) = prior_plateau_reduction {
+        o.prior_plateau_reduction = v;
+    }
+    if let Some(v) = per_branch_starts {
+        o.per_branch_starts = v;
     }
     o.validate()?;
     let task = &task.0;

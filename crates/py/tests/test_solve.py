@@ -142,6 +142,11 @@ def test_options_are_checked(synthetic):
         hs.solve(task, hand, prior_schedule=[])
     with pytest.raises(hs.HandsynthError, match=r"plateau reduction must be in \[0, 1\)"):
         hs.solve(task, hand, plateau_reduction=1.0)
+    with pytest.raises(hs.HandsynthError, match=r"prior runs' plateau reduction must be in"):
+        hs.solve(task, hand, prior_plateau_reduction=1.0)
+    d = hs.solve_defaults()
+    assert d["per_branch_starts"] is True
+    assert (d["prior_plateau_window"], d["prior_plateau_reduction"]) == (10, 1e-3)
     with pytest.raises(TypeError):
         hs.solve(task, hand, 1e-3)  # options are keyword-only
 

@@ -54,6 +54,15 @@ fn main() {
         opts.lm.plateau_window = v[0].parse().unwrap();
         opts.lm.plateau_reduction = v[1].parse().unwrap();
     }
+    if let Ok(s) = std::env::var("PRIORPLATEAU") {
+        // WINDOW,REDUCTION of the runs with the prior on; 0,0: off.
+        let v: Vec<&str> = s.split(',').collect();
+        opts.prior_plateau_window = v[0].parse().unwrap();
+        opts.prior_plateau_reduction = v[1].parse().unwrap();
+    }
+    if std::env::var("WHOLEFRAME").is_ok() {
+        opts.per_branch_starts = false;
+    }
     if let Ok(s) = std::env::var("RSCALES") {
         // Comma-separated restart scales; empty: none.
         opts.restart_scales = s

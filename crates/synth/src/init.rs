@@ -119,6 +119,10 @@ pub fn anchors(model: &TreeModel, q: &[f64]) -> Vec<Vector3<f64>> {
     out.into_iter().map(Option::unwrap_or_default).collect()
 }
 
+/// Plateau stop of every inverse-kinematics round: less than 0.1 % lower cost in 5 iterations.
+const IK_PLATEAU_WINDOW: usize = 5;
+const IK_PLATEAU_REDUCTION: f64 = 1e-3;
+
 /// Inverse kinematics of every frame: the design-equation problem with the axes of
 /// `model` (mapped by `base`) held fixed, tools `base · tool_k · mount_k`, frames `0..m`.
 #[allow(clippy::too_many_arguments)]
@@ -160,9 +164,15 @@ fn ik_round(
         angles: q.to_vec(),
         offsets: Vec::new(),
     };
+    // Each round only feeds the next estimate of the base and mountings: measured (session
+    // 6, m = 50), every round ran its 100 iterations creeping by under 0.1 % per few
+    // iterations after the first 10-60; with the plateau stop the five rounds take 0.05 s
+    // instead of 0.3 s and end at the same initial RMS (0.80 mm instead of 0.79 mm).
     let opts = LmOptions {
         max_iterations: 100,
         tolerance: 1e-10,
+        plateau_window: IK_PLATEAU_WINDOW,
+        plateau_reduction: IK_PLATEAU_REDUCTION,
         ..LmOptions::default()
     };
     let (st, _) = levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue)?;

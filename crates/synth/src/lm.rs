@@ -666,29 +666,40 @@ impl Problem {
     }
 
     /// Sum of squares of relative frame `f`'s terms (data, angle prior, joint-range penalty)
-    /// at angles `th`.
+    /// at angles `th`; restricted to `sub` (a branch and its joints) when given.
     fn frame_sq(
         &self,
         axes: &[crate::Axis],
         th: &[f64],
         f: usize,
         bounds: &Option<crate::problem::Bounds>,
+        sub: Option<&FrameSub>,
     ) -> f64 {
         let mut c = 0.0;
         for k in 0..self.n_branches() {
+            if sub.is_some_and(|s| s.branch != k) {
+                continue;
+            }
             if let Some(b) = self.block_at(axes, th, f, k, false, false) {
                 c += b.r.iter().map(|x| x * x).sum::<f64>();
             }
         }
+        let all: Vec<usize>;
+        let vars = match sub {
+            Some(s) => &s.joints[..],
+            None => {
+                all = (0..th.len()).collect();
+                &all[..]
+            }
+        };
         if let Some((t, w)) = &self.angle_prior {
-            c += w * th
+            c += w * vars
                 .iter()
-                .zip(t)
-                .map(|(x, y)| (x - y) * (x - y))
+                .map(|&i| (th[i] - t[i]) * (th[i] - t[i]))
                 .sum::<f64>();
         }
         if let Some((lo, hi, w, _)) = bounds {
-            for i in 0..th.len() {
+            for &i in vars {
                 let e = th[i] - th[i].clamp(lo[i], hi[i]);
                 c += w * e * e;
             }
@@ -697,8 +708,9 @@ impl Problem {
     }
 
     /// Damped Gauss-Newton on relative frame `f`'s angles alone from `th0`, axes held: up
-    /// to `iterations` steps, each accepted only when it lowers the frame's cost. Returns the
-    /// angles and their sum of squares ([`Problem::frame_sq`]).
+    /// to `iterations` steps, each accepted only when it lowers the frame's cost. With `sub`,
+    /// only that branch's own joints move and only its terms count (the other angles held).
+    /// Returns the angles and their sum of squares ([`Problem::frame_sq`]).
     fn optimise_frame(
         &self,
         axes: &[crate::Axis],
@@ -706,34 +718,65 @@ impl Problem {
         f: usize,
         bounds: &Option<crate::problem::Bounds>,
         iterations: usize,
+        sub: Option<&FrameSub>,
     ) -> (Vec<f64>, f64) {
         let r = self.n_joints();
+        // Global joint index -> row of the step (every joint, or the branch's own).
+        let mut loc: Vec<Option<usize>> = vec![None; r];
+        let vars: Vec<usize> = match sub {
+            Some(s) => s.joints.clone(),
+            None => (0..r).collect(),
+        };
+        for (l, &i) in vars.iter().enumerate() {
+            loc[i] = Some(l);
+        }
+        let n = vars.len();
         let mut th = th0.to_vec();
-        let mut c = self.frame_sq(axes, &th, f, bounds);
+        let mut c = self.frame_sq(axes, &th, f, bounds, sub);
         let mut mu = 1e-8;
         let mut it = 0;
         while it < iterations && c > 1e-30 {
             it += 1;
-            let mut v = DMatrix::<f64>::zeros(r, r);
-            let mut g = DVector::<f64>::zeros(r);
+            let mut v = DMatrix::<f64>::zeros(n, n);
+            let mut g = DVector::<f64>::zeros(n);
             for k in 0..self.n_branches() {
+                if sub.is_some_and(|s| s.branch != k) {
+                    continue;
+                }
                 let Some(b) = self.block_at(axes, &th, f, k, true, false) else {
                     continue;
                 };
                 let chain = &self.chains[k];
                 for (ca, &ia) in chain.iter().enumerate() {
-                    g[ia] += dot6(&b.jt[ca], &b.r);
+                    let Some(la) = loc[ia] else { continue };
+                    g[la] += dot6(&b.jt[ca], &b.r);
                     for (cb, &ib) in chain.iter().enumerate() {
-                        v[(ia, ib)] += dot6(&b.jt[ca], &b.jt[cb]);
+                        if let Some(lb) = loc[ib] {
+                            v[(la, lb)] += dot6(&b.jt[ca], &b.jt[cb]);
+                        }
                     }
                 }
             }
-            self.add_angle_terms(&th, bounds, &mut v, &mut g, |_, _, _| {});
-            let max = (0..r).map(|i| v[(i, i)]).fold(0.0, f64::max);
+            if let Some((t, w)) = &self.angle_prior {
+                for (l, &i) in vars.iter().enumerate() {
+                    v[(l, l)] += w;
+                    g[l] += w * (th[i] - t[i]);
+                }
+            }
+            if let Some((lo, hi, w, _)) = bounds {
+                for (l, &i) in vars.iter().enumerate() {
+                    let e = th[i] - th[i].clamp(lo[i], hi[i]);
+                    if e != 0.0 {
+                        v[(l, l)] += w;
+                        g[l] += w * e;
+                    }
+                }
+            }
+            let max = (0..n).map(|i| v[(i, i)]).fold(0.0, f64::max);
             let mut improved = false;
             for _ in 0..8 {
                 let mut vd = v.clone();
-                for i in 0..r {
+                for i in 0..n {
                     vd[(i, i)] += mu * diag_floor(v[(i, i)], max);
                 }
                 let Some(ch) = vd.cholesky() else {
@@ -741,8 +784,11 @@ impl Problem {
                     continue;
                 };
                 let d = ch.solve(&(-&g));
-                let cand: Vec<f64> = th.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
-                let c2 = self.frame_sq(axes, &cand, f, bounds);
+                let mut cand = th.clone();
+                for (l, &i) in vars.iter().enumerate() {
+                    cand[i] += d[l];
+                }
+                let c2 = self.frame_sq(axes, &cand, f, bounds, sub);
                 if c2.is_finite() && c2 < c {
                     let rel = (c - c2) / c;
                     th = cand;
@@ -767,27 +813,113 @@ impl Problem {
         self.optimise_angles_from(st, &[], iterations)
     }
 
+    /// Every branch with joints of its own (in no other branch's chain), and those joints.
+    fn own_joints(&self) -> Vec<FrameSub> {
+        let r = self.n_joints();
+        let mut uses = vec![0usize; r];
+        for (k, ch) in self.chains.iter().enumerate() {
+            if self.active[k] {
+                for &i in ch {
+                    uses[i] += 1;
+                }
+            }
+        }
+        (0..self.n_branches())
+            .filter(|&k| self.active[k])
+            .map(|k| FrameSub {
+                branch: k,
+                joints: self.chains[k]
+                    .iter()
+                    .copied()
+                    .filter(|&i| uses[i] == 1)
+                    .collect(),
+            })
+            .filter(|s| !s.joints.is_empty())
+            .collect()
+    }
+
     /// [`Problem::optimise_angles`] from several starting points per frame: the frame's
     /// current angles and every vector of `starts` (a global search over each frame's
     /// inverse kinematics, whose nearly planar finger chains have several local solutions);
-    /// the lowest cost wins, so the total never rises.
+    /// the lowest cost wins, so the total never rises. Whole-frame starts: every joint of
+    /// the frame from the same vector ([`Problem::optimise_angles_split`] with
+    /// `per_branch` false).
     pub fn optimise_angles_from(&self, st: State, starts: &[Vec<f64>], iterations: usize) -> State {
+        self.optimise_angles_split(st, starts, iterations, false)
+    }
+
+    /// [`Problem::optimise_angles_from`], with `per_branch`: every branch's own joints (those
+    /// in no other branch's chain) are started from each vector of `starts` with the shared
+    /// joints held at the frame's locally re-optimised angles. With the shared joints held
+    /// the frame's cost separates by branch, so each branch is a small independent problem
+    /// (one branch's residual, 4-5 joints for a finger) and the best start of every branch
+    /// is kept independently: 16 starts search 16⁵ combinations of the five fingers'
+    /// basins. The whole frame is then polished from that combination; the lowest cost
+    /// wins, so the total never rises. A wrong basin of the shared joints themselves is not
+    /// left this way (whole-frame starts can; in the unit test below one frame of seven).
+    /// Measured (session 6, `recovery` example, 20 subjects each, with the initialisation's
+    /// plateau stop): m = 50 20/20 and m = 27 13/20 recovered, against 20/20 and 12/20 with
+    /// whole-frame starts, in less time (BENCHMARKS.md); adding every 4th start as a
+    /// whole-frame start (for the wrist's basins) gave 20/20 and 10/20: not kept.
+    pub fn optimise_angles_split(
+        &self,
+        st: State,
+        starts: &[Vec<f64>],
+        iterations: usize,
+        per_branch: bool,
+    ) -> State {
         if iterations == 0 {
             return st;
         }
         let axes = &st.axes;
         let bounds = self.limit_bounds(&st);
+        let subs = if per_branch {
+            self.own_joints()
+        } else {
+            Vec::new()
+        };
         let angles: Vec<Vec<f64>> = st
             .angles
             .par_iter()
             .enumerate()
             .map(|(f, th0)| {
-                let mut best = self.optimise_frame(axes, th0, f, &bounds, iterations);
-                for s in starts {
-                    let cand = self.optimise_frame(axes, s, f, &bounds, iterations);
-                    if cand.1 < best.1 {
-                        best = cand;
+                let mut best = self.optimise_frame(axes, th0, f, &bounds, iterations, None);
+                if !per_branch {
+                    for s in starts {
+                        let cand = self.optimise_frame(axes, s, f, &bounds, iterations, None);
+                        if cand.1 < best.1 {
+                            best = cand;
+                        }
                     }
+                    return best.0;
+                }
+                if starts.is_empty() {
+                    return best.0;
+                }
+                let mut comb = best.0.clone();
+                for sub in &subs {
+                    let mut kept = (
+                        comb.clone(),
+                        self.frame_sq(axes, &comb, f, &bounds, Some(sub)),
+                    );
+                    for s in starts {
+                        let mut th = comb.clone();
+                        for &i in &sub.joints {
+                            th[i] = s[i];
+                        }
+                        let cand =
+                            self.optimise_frame(axes, &th, f, &bounds, iterations, Some(sub));
+                        if cand.1 < kept.1 {
+                            kept = cand;
+                        }
+                    }
+                    for &i in &sub.joints {
+                        comb[i] = kept.0[i];
+                    }
+                }
+                let cand = self.optimise_frame(axes, &comb, f, &bounds, iterations, None);
+                if cand.1 < best.1 {
+                    best = cand;
                 }
                 best.0
             })
@@ -798,6 +930,12 @@ impl Problem {
             offsets: st.offsets,
         }
     }
+}
+
+/// A sub-problem of one frame's angles: one branch's terms and the joints of its own.
+struct FrameSub {
+    branch: usize,
+    joints: Vec<usize>,
 }
 
 impl Problem {
@@ -1649,6 +1787,63 @@ mod tests {
             levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue).unwrap();
         assert!(sum.final_cost < c1, "{:e} vs {c1:e}", sum.final_cost);
         assert_eq!(st3.offsets.len(), p.n_joints());
+    }
+
+    #[test]
+    fn per_branch_starts_find_every_frames_angles_and_never_raise_the_cost() {
+        // True axes (the data are the nominal hand's own), every frame's angles scrambled:
+        // the exact angles are one minimum of each frame, the starts must find it.
+        let (mut p, mut st) = setup();
+        p.set_limits(None);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for f in &mut st.angles {
+            for x in f.iter_mut() {
+                *x = rng.random_range(-1.0..1.0);
+            }
+        }
+        let (lo, hi) = p.model.limits();
+        let starts: Vec<Vec<f64>> = (0..16)
+            .map(|_| {
+                (0..p.n_joints())
+                    .map(|i| rng.random_range(lo[i]..=hi[i]) - st.offsets[i])
+                    .collect()
+            })
+            .collect();
+        let c0 = p.cost(&st, None);
+        let local = p.optimise_angles(st.clone(), 100);
+        let split = p.optimise_angles_split(st.clone(), &starts, 100, true);
+        let whole = p.optimise_angles_split(st.clone(), &starts, 100, false);
+        let (cl, cs, cw) = (
+            p.cost(&local, None),
+            p.cost(&split, None),
+            p.cost(&whole, None),
+        );
+        assert!(
+            cs <= cl && cs < c0,
+            "{c0:e} -> local {cl:e}, per branch {cs:e}"
+        );
+        assert!(cw <= cl, "{cw:e} vs {cl:e}");
+        // Measured here: the local solve alone leaves 2 of the 7 frames in another basin;
+        // the per-branch starts find one (a finger's), not the other (the wrist's: held),
+        // which the whole-frame starts find.
+        let exact = |s: &State| {
+            p.frame_residuals(s)
+                .iter()
+                .filter(|(pos, _)| *pos < 1e-9)
+                .count()
+        };
+        let n = p.n_frames - 1;
+        assert_eq!(
+            exact(&local),
+            n - 2,
+            "the scramble should leave two frames to find"
+        );
+        assert_eq!(
+            exact(&split),
+            n - 1,
+            "per-branch starts: the finger's basin"
+        );
+        assert_eq!(exact(&whole), n, "whole-frame starts: every frame");
     }
 
     #[test]

@@ -10,7 +10,10 @@
 //!    0`: a weight of 1 is `m − 1` frames' worth of data per axis, i.e. the whole data set).
 //!    The prior keeps the first iterations, when the angles are still those of the nominal
 //!    hand, from running to a far-away exact solution; the last step has no prior, so an
-//!    exact solution of the data is exact.
+//!    exact solution of the data is exact. The runs with the prior on end at their own
+//!    plateau (`prior_plateau_window`/`prior_plateau_reduction`, default as the others':
+//!    less than 0.1 % in 10 iterations; 1 % in 3 is faster, see the measurement at
+//!    [`SolveOptions::prior_plateau_window`]).
 //! 4. While the prior is on, every LM step is followed by *inner iterations*
 //!    (`lm.inner_iterations`, default 10; the last, prior-free run has none):
 //!    each frame's angles re-optimised with the axes held (as Ceres's inner iterations, a
@@ -32,7 +35,9 @@
 //!    reach the subject).
 //! 7. Basin hopping ([`hop`], `angle_starts` default 16, `axis_hops` default 12): when
 //!    the final run is still above `accept_rms`, every frame's angles are re-solved with
-//!    the axes held from that many random points in the ranges (best kept) and the run is
+//!    the axes held from that many random points in the ranges (best kept; by default
+//!    each finger's own joints from every point with the wrist held, each finger's best
+//!    kept independently: [`Problem::optimise_angles_split`]) and the run is
 //!    repeated while that helps; then random perturbations of all axes (`hop_sizes` times a
 //!    size proportional to the RMS error), each
 //!    followed by the same angle re-solve and a run, kept when the cost drops. Measured
@@ -123,6 +128,38 @@ pub struct SolveOptions {
     /// current RMS nail error (clamped to [1e-4, 0.05] rad); positions move `30 mm` per rad.
     #[serde(default = "default_hop_sizes")]
     pub hop_sizes: Vec<f64>,
+    /// Angle re-solves start every branch's own joints from each random point with the
+    /// shared (wrist) joints held, the best start of each branch kept independently, then
+    /// polish the whole frame ([`Problem::optimise_angles_split`]); false: whole-frame
+    /// starts (every joint from the same random point).
+    #[serde(default = "default_true")]
+    pub per_branch_starts: bool,
+    /// Plateau stop of the runs with the prior on (those only steer toward the anatomical
+    /// basin): a run ends when its cost fell by less than `prior_plateau_reduction` over
+    /// its last `prior_plateau_window` iterations (0: off). Default the same as the
+    /// prior-free runs' (`lm.plateau_window` / `lm.plateau_reduction`: 0.1 % in 10).
+    /// Measured (session 6): the prior runs reach their plateau within 2-3 iterations and
+    /// then creep 10-20 more; with 3 / 1 % they take 5-9 iterations each and a first
+    /// attempt that needs no hop takes 0.7-1.0 s instead of 1.1-1.6 s at m = 50, but the
+    /// recovery fell (m = 50: 19/20 instead of 20/20; m = 27: 9 of the first 15 subjects
+    /// instead of 10), so it is not the default.
+    #[serde(default = "default_prior_plateau_window")]
+    pub prior_plateau_window: usize,
+    /// See `prior_plateau_window`.
+    #[serde(default = "default_prior_plateau_reduction")]
+    pub prior_plateau_reduction: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_prior_plateau_window() -> usize {
+    PLATEAU_WINDOW
+}
+
+fn default_prior_plateau_reduction() -> f64 {
+    PLATEAU_REDUCTION
 }
 
 fn default_prior_tolerance() -> f64 {
@@ -188,6 +225,9 @@ impl Default for SolveOptions {
             angle_starts: default_angle_starts(),
             axis_hops: default_axis_hops(),
             hop_sizes: default_hop_sizes(),
+            per_branch_starts: true,
+            prior_plateau_window: default_prior_plateau_window(),
+            prior_plateau_reduction: default_prior_plateau_reduction(),
         }
     }
 }
@@ -249,6 +289,12 @@ impl SolveOptions {
         {
             return Err(Error::InvalidOptions(format!(
                 "restart scales must be finite and positive, got {x}"
+            )));
+        }
+        if !(0.0..1.0).contains(&self.prior_plateau_reduction) {
+            return Err(Error::InvalidOptions(format!(
+                "the prior runs' plateau reduction must be in [0, 1), got {}",
+                self.prior_plateau_reduction
             )));
         }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
@@ -391,6 +437,16 @@ fn attempt(
                     opts.lm.tolerance.max(opts.prior_tolerance)
                 } else {
                     opts.lm.tolerance
+                },
+                plateau_window: if w > 0.0 {
+                    opts.prior_plateau_window
+                } else {
+                    opts.lm.plateau_window
+                },
+                plateau_reduction: if w > 0.0 {
+                    opts.prior_plateau_reduction
+                } else {
+                    opts.lm.plateau_reduction
                 },
                 ..opts.lm.clone()
             };
@@ -559,7 +615,9 @@ impl Hopper<'_> {
                 }
             }
             let starts = random_starts(self.problem, &cand, self.opts.angle_starts, self.rng);
-            let cand = self.problem.optimise_angles_from(cand, &starts, 100);
+            let cand =
+                self.problem
+                    .optimise_angles_split(cand, &starts, 100, self.opts.per_branch_starts);
             // From a near-exact fit the run must finish a slow convergence: no plateau stop
             // (measured at m = 27: with it, 3 of 8 recovered subjects ended at 1e-7 mm RMS).
             let (s2, c1) = self.run(cand, err > NEAR_EXACT_RMS)?;
@@ -583,7 +641,12 @@ impl Hopper<'_> {
             }
             let c0 = self.problem.cost(&st, None);
             let starts = random_starts(self.problem, &st, self.opts.angle_starts, self.rng);
-            let cand = self.problem.optimise_angles_from(st.clone(), &starts, 100);
+            let cand = self.problem.optimise_angles_split(
+                st.clone(),
+                &starts,
+                100,
+                self.opts.per_branch_starts,
+            );
             let (s2, c1) = self.run(cand, true)?;
             if c1 < c0 {
                 st = s2;

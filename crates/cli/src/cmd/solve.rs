@@ -31,8 +31,10 @@ absolute angles the relative ones imply (--range-weight), then, while the fit is
 --angle-starts random points in the joint ranges, the best kept, and another run, while that \
 helps; then --axis-hops random perturbations of all axes (sized by the RMS error, \
 --hop-sizes), each followed by the same re-solve and a run, kept when the cost drops. Runs end \
-at a plateau (less than 0.1 % lower cost in 10 iterations; --plateau), except those that finish \
-a near-exact fit (RMS below 1e-6 mm). With \
+at a plateau (less than 0.1 % lower cost in 10 iterations; --plateau; the runs with the prior \
+on: --prior-plateau), except those that finish a near-exact fit (RMS below 1e-6 mm). \
+The angle re-solves start each finger's own joints from every random point with the wrist held \
+and keep each finger's best (--whole-frame-starts: every joint from the same point). With \
 --restarts N, up to N more attempts from perturbed angles; then, while no attempt fits exactly, \
 the same again from the initial model scaled by 0.92, 1.08, 0.85 and 1.15 in turn, the lowest \
 cost kept (--restart-scales; noisy data never fit exactly, so there they always run).\n\n\
@@ -129,6 +131,16 @@ pub struct Args {
     /// finish a near-exact fit never use it).
     #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
     pub plateau: Vec<f64>,
+    /// Plateau stop of the runs with the prior on (0,0: off; default 10,0.001 as
+    /// --plateau; 3,0.01 is faster, measured to recover fewer subjects): they only steer
+    /// toward the anatomical basin.
+    #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
+    pub prior_plateau: Vec<f64>,
+    /// Angle re-solves of the basin hopping start every joint of a frame from the same
+    /// random point, instead of each finger's own joints from each point with the wrist
+    /// held (the best start of each finger kept independently; the default).
+    #[arg(long)]
+    pub whole_frame_starts: bool,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -277,16 +289,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !a.hop_sizes.is_empty() {
         opts.hop_sizes = a.hop_sizes.clone();
     }
-    match a.plateau.as_slice() {
-        [] => {}
-        [w, r] if *w >= 0.0 && w.fract() == 0.0 => {
-            opts.lm.plateau_window = *w as usize;
-            opts.lm.plateau_reduction = *r;
-        }
-        other => bail!(
-            "--plateau {other:?}: expected WINDOW,REDUCTION (a whole number of iterations and a relative reduction in [0, 1))"
-        ),
+    if let Some((w, r)) = plateau_arg("--plateau", &a.plateau)? {
+        opts.lm.plateau_window = w;
+        opts.lm.plateau_reduction = r;
     }
+    if let Some((w, r)) = plateau_arg("--prior-plateau", &a.prior_plateau)? {
+        opts.prior_plateau_window = w;
+        opts.prior_plateau_reduction = r;
+    }
+    opts.per_branch_starts = !a.whole_frame_starts;
     opts.seed = a.seed;
     opts.validate()?;
     opts.lm.jacobian = match a.jacobian.as_str() {
@@ -718,4 +729,15 @@ fn plot_noise(path: &Path, runs: &[NoiseRun], levels: usize) -> anyhow::Result<(
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+/// A `WINDOW,REDUCTION` plateau option: none when not given.
+fn plateau_arg(flag: &str, v: &[f64]) -> anyhow::Result<Option<(usize, f64)>> {
+    match v {
+        [] => Ok(None),
+        [w, r] if *w >= 0.0 && w.fract() == 0.0 => Ok(Some((*w as usize, *r))),
+        other => bail!(
+            "{flag} {other:?}: expected WINDOW,REDUCTION (a whole number of iterations and a relative reduction in [0, 1))"
+        ),
+    }
 }

@@ -268,6 +268,9 @@ def solve(
     hop_sizes: Sequence[float] = tuple(_LM["hop_sizes"]),
     plateau_window: int = _LM["plateau_window"],
     plateau_reduction: float = _LM["plateau_reduction"],
+    prior_plateau_window: int = _LM["prior_plateau_window"],
+    prior_plateau_reduction: float = _LM["prior_plateau_reduction"],
+    per_branch_starts: bool = _LM["per_branch_starts"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -296,6 +299,9 @@ def solve(
         hop_sizes=list(hop_sizes),
         plateau_window=plateau_window,
         plateau_reduction=plateau_reduction,
+        prior_plateau_window=prior_plateau_window,
+        prior_plateau_reduction=prior_plateau_reduction,
+        per_branch_starts=per_branch_starts,
         progress=progress,
     )
 
