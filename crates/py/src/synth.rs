@@ -84,6 +84,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("prior_plateau_window", o.prior_plateau_window)?;
     d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
     d.set_item("per_branch_starts", o.per_branch_starts)?;
+    d.set_item("nearest_exact", o.nearest_exact)?;
     Ok(d)
 }
 
@@ -152,6 +153,13 @@ impl PySolution {
     #[getter]
     fn attempts(&self) -> usize {
         self.sol.attempts
+    }
+
+    /// Distinct exact fits found among the attempts (more than one: the data admit several
+    /// hands; the one nearest the initial model is returned).
+    #[getter]
+    fn exact_fits(&self) -> usize {
+        self.sol.exact_fits
     }
 
     /// True when the solve was stopped early (by the progress callback or by
@@ -401,6 +409,10 @@ fn progress_dict<'py>(
 ///     Angle re-solves start each branch's own joints from every random point with the
 ///     shared (wrist) joints held and keep each branch's best start, then polish the whole
 ///     frame; False: every joint of a frame from the same random point.
+/// nearest_exact : bool
+///     At the minimal number of frames (square design equations), run every attempt even
+///     after an exact fit and return the exact fit nearest the initial model
+///     (``Solution.exact_fits`` counts the distinct ones); False: the first exact fit.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -420,7 +432,8 @@ fn progress_dict<'py>(
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
     plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
-    prior_plateau_reduction = None, per_branch_starts = None, progress = None
+    prior_plateau_reduction = None, per_branch_starts = None, nearest_exact = None,
+    progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -453,6 +466,7 @@ pub fn solve(
     prior_plateau_window: Option<usize>,
     prior_plateau_reduction: Option<f64>,
     per_branch_starts: Option<bool>,
+    nearest_exact: Option<bool>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -536,6 +550,9 @@ pub fn solve(
     }
     if let Some(v) = per_branch_starts {
         o.per_branch_starts = v;
+    }
+    if let Some(v) = nearest_exact {
+        o.nearest_exact = v;
     }
     o.validate()?;
     let task = &task.0;

@@ -60,6 +60,9 @@ fn main() {
         opts.prior_plateau_window = v[0].parse().unwrap();
         opts.prior_plateau_reduction = v[1].parse().unwrap();
     }
+    if std::env::var("FIRSTEXACT").is_ok() {
+        opts.nearest_exact = false;
+    }
     if std::env::var("WHOLEFRAME").is_ok() {
         opts.per_branch_starts = false;
     }
@@ -148,10 +151,11 @@ fn main() {
         dirs.push(ed);
         poss.push(ep);
         println!(
-            "subject {s}: recovered {rec} dir {ed:.2e} rad pos {ep:.2e} mm  rms {:.2e} mm  init rms {:.2} mm  attempts {} runs {:?} time {:.3} s rank {}/{}",
+            "subject {s}: recovered {rec} dir {ed:.2e} rad pos {ep:.2e} mm  rms {:.2e} mm  init rms {:.2} mm  attempts {} exact fits {} runs {:?} time {:.3} s rank {}/{}",
             sol.rms.0,
             sol.initial.rms_position,
             sol.attempts,
+            sol.exact_fits,
             sol.runs.iter().map(|r| (r.iterations, format!("{:?}", r.termination))).collect::<Vec<_>>(),
             sol.seconds,
             sol.identifiability.rank,

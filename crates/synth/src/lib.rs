@@ -40,4 +40,4 @@ pub use lm::{
     Termination,
 };
 pub use problem::{Axis, Prior, Problem, State};
-pub use solve::{check_frames, fitted_model, solve, Solution, SolveOptions, Stage};
+pub use solve::{check_frames, fitted_model, is_square, solve, Solution, SolveOptions, Stage};

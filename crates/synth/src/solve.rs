@@ -52,6 +52,10 @@
 //!    scaled about its base origin by each of `restart_scales` in turn (default 0.92, 1.08,
 //!    0.85, 1.15: a uniformly smaller or larger hand), the lowest cost kept. Measured
 //!    (session 5): the m = 50 recovery from 18 to 20 of 20, m = 27 from 7 to 12 of 20.
+//! 9. At the minimal number of frames (square design equations, many exact solutions) the
+//!    attempts of step 8 all run even after an exact fit, and the exact fit nearest the
+//!    initial model is returned (`nearest_exact`; [`Solution::exact_fits`] says how many
+//!    distinct ones were found).
 
 use std::time::Instant;
 
@@ -148,6 +152,16 @@ pub struct SolveOptions {
     /// See `prior_plateau_window`.
     #[serde(default = "default_prior_plateau_reduction")]
     pub prior_plateau_reduction: f64,
+    /// When the design equations are square ([`is_square`]: the minimal number of frames
+    /// of Table 5.2 when it divides evenly, e.g. 27 for the hand, 45 for index+middle; they
+    /// then have many isolated exact solutions), run every attempt even after an exact fit and return
+    /// the exact fit nearest the initial model (the anatomical choice among them);
+    /// [`Solution::exact_fits`] counts the distinct ones found. Elsewhere (more frames than
+    /// the minimum) the first exact fit ends the solve as before. Measured (session 6, m =
+    /// 27): of five data sets whose solve returned an exact fit of another hand, the
+    /// subject was the nearer of the two to the initial model in four.
+    #[serde(default = "default_true")]
+    pub nearest_exact: bool,
 }
 
 fn default_true() -> bool {
@@ -228,6 +242,7 @@ impl Default for SolveOptions {
             per_branch_starts: true,
             prior_plateau_window: default_prior_plateau_window(),
             prior_plateau_reduction: default_prior_plateau_reduction(),
+            nearest_exact: true,
         }
     }
 }
@@ -347,6 +362,48 @@ pub struct Solution {
     pub stopped: bool,
     /// Identifiability and predicted standard deviations.
     pub identifiability: Identifiability,
+    /// Distinct exact fits (RMS at most `accept_rms`) among the attempts made: more than one
+    /// means the data admit several hands ([`SolveOptions::nearest_exact`]); then the one
+    /// nearest the initial model is returned.
+    pub exact_fits: usize,
+}
+
+/// Are the design equations of `problem` square (as many residuals as unknowns: 6 per
+/// branch and relative frame against 4 per free axis plus one angle per joint and relative
+/// frame)? Then they have many isolated exact solutions (Table 5.2's Bézout bound); with
+/// more equations than unknowns a generic data set has only its own.
+pub fn is_square(problem: &Problem) -> bool {
+    let f = problem.n_frames.saturating_sub(1);
+    let (b, r) = (problem.n_branches(), problem.n_free());
+    6 * b * f <= 4 * r + problem.n_joints() * f
+}
+
+/// Two fits whose axes all agree within this (rad, mm) count as one.
+const SAME_FIT: f64 = 1e-4;
+
+/// Distance of the axes of `st` from the reference lines `reference` (near the points
+/// `near`): `√Σ (ℓ θ)² + d²` over the axes, θ the angle and d the distance near the point.
+fn axis_distance(
+    problem: &Problem,
+    st: &State,
+    reference: &[handsynth_dualquat::Line],
+    near: &[handsynth_dualquat::nalgebra::Vector3<f64>],
+) -> f64 {
+    let names = problem.model.qualified_joint_names();
+    crate::quality::axis_errors(&names, &st.lines(), near, reference)
+        .iter()
+        .map(|e| (problem.rot_scale * e.direction).powi(2) + e.position.powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Do the axes of `a` and `b` agree within [`SAME_FIT`]?
+fn same_fit(problem: &Problem, a: &State, b: &State) -> bool {
+    let names = problem.model.qualified_joint_names();
+    let near: Vec<_> = a.axes.iter().map(|x| x.point).collect();
+    crate::quality::axis_errors(&names, &a.lines(), &near, &b.lines())
+        .iter()
+        .all(|e| e.direction <= SAME_FIT && e.position <= SAME_FIT)
 }
 
 fn rms(p: &Problem, st: &State) -> (f64, f64) {
@@ -684,6 +741,11 @@ pub fn solve(
     let normal = Normal::new(0.0, opts.restart_sigma.max(1e-300))
         .map_err(|e| Error::InvalidOptions(e.to_string()))?;
     let mut best: Option<(State, Vec<LmSummary>, f64, Initial)> = None;
+    // At the minimal number of frames: every exact fit, with its distance from the
+    // (unscaled) initial model.
+    let square = opts.nearest_exact && is_square(&problem);
+    let mut exact: Vec<(State, Vec<LmSummary>, f64, Initial, f64)> = Vec::new();
+    let mut reference = None;
     let mut attempts = 0;
     let mut stopped = false;
     let scales = std::iter::once(1.0).chain(opts.restart_scales.iter().copied());
@@ -699,6 +761,12 @@ pub fn solve(
         };
         let initial = initialise(init_s, task, opts.rot_scale)?;
         let prior_axes = initial.state.axes.clone();
+        if reference.is_none() {
+            reference = Some((
+                initial.state.lines(),
+                prior_axes.iter().map(|a| a.point).collect::<Vec<_>>(),
+            ));
+        }
         for a in 0..=opts.restarts {
             let st0 = if a == 0 {
                 initial.state.clone()
@@ -727,6 +795,12 @@ pub fn solve(
                 hop(&problem, st, runs, opts, &mut rng, &mut obs)?
             };
             let c = problem.cost(&st, None);
+            if square && rms(&problem, &st).0 <= opts.accept_rms {
+                if let Some((lines, near)) = &reference {
+                    let d = axis_distance(&problem, &st, lines, near);
+                    exact.push((st.clone(), runs.clone(), c, initial.clone(), d));
+                }
+            }
             if best.as_ref().is_none_or(|b| c < b.2) {
                 best = Some((st, runs, c, initial.clone()));
             }
@@ -738,14 +812,32 @@ pub fn solve(
                 .as_ref()
                 .map(|b| rms(&problem, &b.0))
                 .unwrap_or((f64::INFINITY, 0.0));
-            if bs.0 <= opts.accept_rms {
+            if bs.0 <= opts.accept_rms && !square {
                 break 'scales;
             }
         }
     }
+    // Distinct exact fits; at the minimal number of frames the nearest one is returned.
+    let mut distinct: Vec<&State> = Vec::new();
+    for e in &exact {
+        if !distinct.iter().any(|d| same_fit(&problem, d, &e.0)) {
+            distinct.push(&e.0);
+        }
+    }
+    let mut exact_fits = distinct.len();
+    if let Some(e) = exact
+        .iter()
+        .min_by(|a, b| a.4.total_cmp(&b.4))
+        .filter(|_| !stopped)
+    {
+        best = Some((e.0.clone(), e.1.clone(), e.2, e.3.clone()));
+    }
     let Some((state, runs, cost, initial)) = best else {
         return Err(Error::Numerical("no attempt was made".into()));
     };
+    if !square && rms(&problem, &state).0 <= opts.accept_rms {
+        exact_fits = 1;
+    }
     // Identifiability is about what the data determine: without the range penalty (and
     // its offsets).
     let offsets = state.offsets.clone();
@@ -773,6 +865,7 @@ pub fn solve(
         seconds: start.elapsed().as_secs_f64(),
         stopped,
         identifiability: ident,
+        exact_fits,
         state,
         initial,
         problem,

@@ -294,3 +294,47 @@ fn predicted_std_devs_equal_the_dense_sandwich_with_shared_first_pose_noise() {
         cost / dof
     );
 }
+
+/// Square design equations (index+middle at Table 5.2's minimum of 45 frames) have many
+/// exact solutions: every attempt runs even after an exact fit, the distinct exact fits are
+/// counted and the one nearest the initial model is returned. With one frame more the system
+/// is over-determined and the first exact fit ends the solve.
+#[test]
+fn square_data_run_every_attempt_and_count_their_exact_fits() {
+    let subj = support::subject(1003, 5f64.to_radians(), 2.0)
+        .select_branches(&["index", "middle"])
+        .unwrap();
+    let opts = SolveOptions {
+        restart_scales: vec![0.92],
+        ..SolveOptions::default()
+    };
+    for (m, square) in [(45, true), (46, false)] {
+        let q = support::angles(&subj, m, 2003);
+        let task = support::task(&subj, &q);
+        let sol = solve(&task, &nominal_hand(), &opts, &mut |_| Control::Continue).unwrap();
+        assert_eq!(handsynth_synth::is_square(&sol.problem), square, "m = {m}");
+        assert!(sol.rms.0 <= opts.accept_rms, "m = {m}: {:?}", sol.rms);
+        assert!(sol.exact_fits >= 1, "m = {m}");
+        if !square {
+            assert_eq!((sol.attempts, sol.exact_fits), (1, 1), "m = {m}");
+            continue;
+        }
+        assert_eq!(sol.attempts, 2, "every attempt runs on square data");
+        let first = solve(
+            &task,
+            &nominal_hand(),
+            &SolveOptions {
+                nearest_exact: false,
+                ..opts.clone()
+            },
+            &mut |_| Control::Continue,
+        )
+        .unwrap();
+        if first.rms.0 <= opts.accept_rms {
+            assert_eq!(
+                first.attempts, 1,
+                "m = {m}: --first-exact stops at the first"
+            );
+        }
+    }
+}

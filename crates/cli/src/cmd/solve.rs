@@ -37,7 +37,10 @@ The angle re-solves start each finger's own joints from every random point with 
 and keep each finger's best (--whole-frame-starts: every joint from the same point). With \
 --restarts N, up to N more attempts from perturbed angles; then, while no attempt fits exactly, \
 the same again from the initial model scaled by 0.92, 1.08, 0.85 and 1.15 in turn, the lowest \
-cost kept (--restart-scales; noisy data never fit exactly, so there they always run).\n\n\
+cost kept (--restart-scales; noisy data never fit exactly, so there they always run). At the \
+minimal number of frames (square design equations, many exact solutions) every attempt runs and \
+the exact fit nearest the initial model is returned, with the number of distinct exact fits \
+found (--first-exact: stop at the first).\n\n\
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
@@ -141,6 +144,10 @@ pub struct Args {
     /// held (the best start of each finger kept independently; the default).
     #[arg(long)]
     pub whole_frame_starts: bool,
+    /// At the minimal number of frames, stop at the first exact fit instead of running every
+    /// attempt and returning the exact fit nearest the initial model.
+    #[arg(long)]
+    pub first_exact: bool,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -204,6 +211,7 @@ struct Summary {
     termination: Termination,
     iterations: usize,
     attempts: usize,
+    exact_fits: usize,
     seconds: f64,
     stopped: bool,
     initial_rms_position_mm: f64,
@@ -298,6 +306,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         opts.prior_plateau_reduction = r;
     }
     opts.per_branch_starts = !a.whole_frame_starts;
+    opts.nearest_exact = !a.first_exact;
     opts.seed = a.seed;
     opts.validate()?;
     opts.lm.jacobian = match a.jacobian.as_str() {
@@ -438,6 +447,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         termination: last.map_or(Termination::MaxIterations, |r| r.termination),
         iterations: sol.runs.iter().map(|r| r.iterations).sum(),
         attempts: sol.attempts,
+        exact_fits: sol.exact_fits,
         seconds: sol.seconds,
         stopped: sol.stopped,
         initial_rms_position_mm: sol.initial.rms_position,
@@ -482,6 +492,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         summary.termination, summary.iterations, sol.attempts, sol.seconds,
         if sol.stopped { " (stopped by Ctrl-C: best so far written)" } else { "" }
     );
+    if sol.exact_fits > 1 {
+        let _ = writeln!(
+            s,
+            "the data admit at least {} distinct hands that fit them exactly (the minimal number of frames: the design equations are square); returned the one nearest the initial model (--first-exact: the first one found)",
+            sol.exact_fits
+        );
+    }
     if id.undetermined.is_empty() {
         let _ = writeln!(
             s,

@@ -271,6 +271,7 @@ def solve(
     prior_plateau_window: int = _LM["prior_plateau_window"],
     prior_plateau_reduction: float = _LM["prior_plateau_reduction"],
     per_branch_starts: bool = _LM["per_branch_starts"],
+    nearest_exact: bool = _LM["nearest_exact"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -302,6 +303,7 @@ def solve(
         prior_plateau_window=prior_plateau_window,
         prior_plateau_reduction=prior_plateau_reduction,
         per_branch_starts=per_branch_starts,
+        nearest_exact=nearest_exact,
         progress=progress,
     )
 
