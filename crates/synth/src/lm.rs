@@ -287,6 +287,7 @@ impl Problem {
         let nl = self.n_global();
         let f_count = self.n_frames - 1;
         let bounds = self.limit_bounds(st);
+        let all: Vec<usize> = (0..r).collect();
         let per_frame: Vec<(FrameSys, DMatrix<f64>, DVector<f64>)> = (0..f_count)
             .into_par_iter()
             .map(|f| {
@@ -330,7 +331,7 @@ impl Problem {
                         }
                     }
                 }
-                self.add_angle_terms(&st.angles[f], &bounds, &mut v, &mut gt, |i, wt, e| {
+                self.add_angle_terms(&st.angles[f], &all, &bounds, &mut v, &mut gt, |i, wt, e| {
                     if off {
                         // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
                         w[(nf + i, i)] += wt;
@@ -636,29 +637,31 @@ impl Problem {
 }
 
 impl Problem {
-    /// Adds one frame's angle-prior and joint-range terms to its angle block `v` and gradient
-    /// `g` at angles `th`; `active(i, w, excess)` is called for every joint beyond its range
-    /// (the caller adds the coupling to the offsets).
+    /// Adds one frame's angle-prior and joint-range terms of the joints `vars` to its angle
+    /// block `v` and gradient `g` (row `l` for joint `vars[l]`) at angles `th`; `active(i, w,
+    /// excess)` is called for every joint beyond its range (the caller adds the coupling to
+    /// the offsets).
     fn add_angle_terms(
         &self,
         th: &[f64],
+        vars: &[usize],
         bounds: &Option<crate::problem::Bounds>,
         v: &mut DMatrix<f64>,
         g: &mut DVector<f64>,
         mut active: impl FnMut(usize, f64, f64),
     ) {
         if let Some((t, w)) = &self.angle_prior {
-            for i in 0..th.len() {
-                v[(i, i)] += w;
-                g[i] += w * (th[i] - t[i]);
+            for (l, &i) in vars.iter().enumerate() {
+                v[(l, l)] += w;
+                g[l] += w * (th[i] - t[i]);
             }
         }
         if let Some((lo, hi, w, _)) = bounds {
-            for i in 0..th.len() {
+            for (l, &i) in vars.iter().enumerate() {
                 let e = th[i] - th[i].clamp(lo[i], hi[i]);
                 if e != 0.0 {
-                    v[(i, i)] += w;
-                    g[i] += w * e;
+                    v[(l, l)] += w;
+                    g[l] += w * e;
                     active(i, *w, e);
                 }
             }
@@ -666,32 +669,26 @@ impl Problem {
     }
 
     /// Sum of squares of relative frame `f`'s terms (data, angle prior, joint-range penalty)
-    /// at angles `th`; restricted to `sub` (a branch and its joints) when given.
+    /// at angles `th`: the data of `branch` only when given, the angle terms of the joints
+    /// `vars`.
     fn frame_sq(
         &self,
         axes: &[crate::Axis],
         th: &[f64],
         f: usize,
         bounds: &Option<crate::problem::Bounds>,
-        sub: Option<&FrameSub>,
+        branch: Option<usize>,
+        vars: &[usize],
     ) -> f64 {
         let mut c = 0.0;
         for k in 0..self.n_branches() {
-            if sub.is_some_and(|s| s.branch != k) {
+            if branch.is_some_and(|b| b != k) {
                 continue;
             }
             if let Some(b) = self.block_at(axes, th, f, k, false, false) {
                 c += b.r.iter().map(|x| x * x).sum::<f64>();
             }
         }
-        let all: Vec<usize>;
-        let vars = match sub {
-            Some(s) => &s.joints[..],
-            None => {
-                all = (0..th.len()).collect();
-                &all[..]
-            }
-        };
         if let Some((t, w)) = &self.angle_prior {
             c += w * vars
                 .iter()
@@ -721,18 +718,23 @@ impl Problem {
         sub: Option<&FrameSub>,
     ) -> (Vec<f64>, f64) {
         let r = self.n_joints();
+        let all: Vec<usize>;
+        let vars: &[usize] = match sub {
+            Some(s) => &s.joints,
+            None => {
+                all = (0..r).collect();
+                &all
+            }
+        };
+        let branch = sub.map(|s| s.branch);
         // Global joint index -> row of the step (every joint, or the branch's own).
         let mut loc: Vec<Option<usize>> = vec![None; r];
-        let vars: Vec<usize> = match sub {
-            Some(s) => s.joints.clone(),
-            None => (0..r).collect(),
-        };
         for (l, &i) in vars.iter().enumerate() {
             loc[i] = Some(l);
         }
         let n = vars.len();
         let mut th = th0.to_vec();
-        let mut c = self.frame_sq(axes, &th, f, bounds, sub);
+        let mut c = self.frame_sq(axes, &th, f, bounds, branch, vars);
         let mut mu = 1e-8;
         let mut it = 0;
         while it < iterations && c > 1e-30 {
@@ -740,7 +742,7 @@ impl Problem {
             let mut v = DMatrix::<f64>::zeros(n, n);
             let mut g = DVector::<f64>::zeros(n);
             for k in 0..self.n_branches() {
-                if sub.is_some_and(|s| s.branch != k) {
+                if branch.is_some_and(|b| b != k) {
                     continue;
                 }
                 let Some(b) = self.block_at(axes, &th, f, k, true, false) else {
@@ -757,21 +759,7 @@ impl Problem {
                     }
                 }
             }
-            if let Some((t, w)) = &self.angle_prior {
-                for (l, &i) in vars.iter().enumerate() {
-                    v[(l, l)] += w;
-                    g[l] += w * (th[i] - t[i]);
-                }
-            }
-            if let Some((lo, hi, w, _)) = bounds {
-                for (l, &i) in vars.iter().enumerate() {
-                    let e = th[i] - th[i].clamp(lo[i], hi[i]);
-                    if e != 0.0 {
-                        v[(l, l)] += w;
-                        g[l] += w * e;
-                    }
-                }
-            }
+            self.add_angle_terms(&th, vars, bounds, &mut v, &mut g, |_, _, _| {});
             let max = (0..n).map(|i| v[(i, i)]).fold(0.0, f64::max);
             let mut improved = false;
             for _ in 0..8 {
@@ -788,7 +776,7 @@ impl Problem {
                 for (l, &i) in vars.iter().enumerate() {
                     cand[i] += d[l];
                 }
-                let c2 = self.frame_sq(axes, &cand, f, bounds, sub);
+                let c2 = self.frame_sq(axes, &cand, f, bounds, branch, vars);
                 if c2.is_finite() && c2 < c {
                     let rel = (c - c2) / c;
                     th = cand;
@@ -900,7 +888,7 @@ impl Problem {
                 for sub in &subs {
                     let mut kept = (
                         comb.clone(),
-                        self.frame_sq(axes, &comb, f, &bounds, Some(sub)),
+                        self.frame_sq(axes, &comb, f, &bounds, Some(sub.branch), &sub.joints),
                     );
                     for s in starts {
                         let mut th = comb.clone();
@@ -1790,7 +1778,7 @@ mod tests {
     }
 
     #[test]
-    fn per_branch_starts_find_every_frames_angles_and_never_raise_the_cost() {
+    fn per_branch_starts_find_the_fingers_basins_and_never_raise_the_cost() {
         // True axes (the data are the nominal hand's own), every frame's angles scrambled:
         // the exact angles are one minimum of each frame, the starts must find it.
         let (mut p, mut st) = setup();

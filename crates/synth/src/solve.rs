@@ -368,14 +368,23 @@ pub struct Solution {
     pub exact_fits: usize,
 }
 
-/// Are the design equations of `problem` square (as many residuals as unknowns: 6 per
-/// branch and relative frame against 4 per free axis plus one angle per joint and relative
-/// frame)? Then they have many isolated exact solutions (Table 5.2's Bézout bound); with
+/// Are the design equations of `problem` square (Table 5.2's independent equations `n_f⁰`,
+/// 6 per branch and relative frame, no more than its independent unknowns `n_x⁰`, 4 per
+/// axis plus one angle per joint and relative frame: [`crate::dims`])? Then they have many isolated exact solutions (Table 5.2's Bézout bound); with
 /// more equations than unknowns a generic data set has only its own.
 pub fn is_square(problem: &Problem) -> bool {
-    let f = problem.n_frames.saturating_sub(1);
-    let (b, r) = (problem.n_branches(), problem.n_free());
-    6 * b * f <= 4 * r + problem.n_joints() * f
+    let chains: Vec<usize> = problem.chains.iter().map(Vec::len).collect();
+    let d = crate::dims::dims(&chains, problem.n_free(), Some(problem.n_frames));
+    d.nf0 <= d.nx0
+}
+
+/// The outcome of lowest cost (the first of equal ones).
+fn lowest_cost<T>(
+    outcomes: &[(State, Vec<LmSummary>, f64, f64, T)],
+) -> Option<&(State, Vec<LmSummary>, f64, f64, T)> {
+    outcomes
+        .iter()
+        .reduce(|best, o| if o.2 < best.2 { o } else { best })
 }
 
 /// Two fits whose axes all agree within this (rad, mm) count as one.
@@ -740,12 +749,10 @@ pub fn solve(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
     let normal = Normal::new(0.0, opts.restart_sigma.max(1e-300))
         .map_err(|e| Error::InvalidOptions(e.to_string()))?;
-    let mut best: Option<(State, Vec<LmSummary>, f64, Initial)> = None;
-    // At the minimal number of frames: every exact fit, with its distance from the
-    // (unscaled) initial model.
+    // Every attempt's outcome (state, runs, cost, RMS nail error, initialisation).
+    let mut outcomes: Vec<(State, Vec<LmSummary>, f64, f64, Initial)> = Vec::new();
+    // Square design equations have many exact solutions: every attempt runs.
     let square = opts.nearest_exact && is_square(&problem);
-    let mut exact: Vec<(State, Vec<LmSummary>, f64, Initial, f64)> = Vec::new();
-    let mut reference = None;
     let mut attempts = 0;
     let mut stopped = false;
     let scales = std::iter::once(1.0).chain(opts.restart_scales.iter().copied());
@@ -761,12 +768,6 @@ pub fn solve(
         };
         let initial = initialise(init_s, task, opts.rot_scale)?;
         let prior_axes = initial.state.axes.clone();
-        if reference.is_none() {
-            reference = Some((
-                initial.state.lines(),
-                prior_axes.iter().map(|a| a.point).collect::<Vec<_>>(),
-            ));
-        }
         for a in 0..=opts.restarts {
             let st0 = if a == 0 {
                 initial.state.clone()
@@ -795,49 +796,41 @@ pub fn solve(
                 hop(&problem, st, runs, opts, &mut rng, &mut obs)?
             };
             let c = problem.cost(&st, None);
-            if square && rms(&problem, &st).0 <= opts.accept_rms {
-                if let Some((lines, near)) = &reference {
-                    let d = axis_distance(&problem, &st, lines, near);
-                    exact.push((st.clone(), runs.clone(), c, initial.clone(), d));
-                }
-            }
-            if best.as_ref().is_none_or(|b| c < b.2) {
-                best = Some((st, runs, c, initial.clone()));
-            }
+            let e = rms(&problem, &st).0;
+            outcomes.push((st, runs, c, e, initial.clone()));
             if stop {
                 stopped = true;
                 break 'scales;
             }
-            let bs = best
-                .as_ref()
-                .map(|b| rms(&problem, &b.0))
-                .unwrap_or((f64::INFINITY, 0.0));
-            if bs.0 <= opts.accept_rms && !square {
+            if !square && lowest_cost(&outcomes).is_some_and(|o| o.3 <= opts.accept_rms) {
                 break 'scales;
             }
         }
     }
-    // Distinct exact fits; at the minimal number of frames the nearest one is returned.
+    // Distinct exact fits; on square data the one nearest the (unscaled) initial model is
+    // returned, otherwise (or when stopped) the lowest cost.
+    let exact: Vec<_> = outcomes.iter().filter(|o| o.3 <= opts.accept_rms).collect();
     let mut distinct: Vec<&State> = Vec::new();
-    for e in &exact {
-        if !distinct.iter().any(|d| same_fit(&problem, d, &e.0)) {
-            distinct.push(&e.0);
+    for o in &exact {
+        if !distinct.iter().any(|d| same_fit(&problem, d, &o.0)) {
+            distinct.push(&o.0);
         }
     }
-    let mut exact_fits = distinct.len();
-    if let Some(e) = exact
-        .iter()
-        .min_by(|a, b| a.4.total_cmp(&b.4))
-        .filter(|_| !stopped)
-    {
-        best = Some((e.0.clone(), e.1.clone(), e.2, e.3.clone()));
-    }
-    let Some((state, runs, cost, initial)) = best else {
+    let exact_fits = distinct.len();
+    let nearest = outcomes
+        .first()
+        .filter(|_| square && !stopped)
+        .and_then(|o0| {
+            let reference = o0.4.state.lines();
+            let near: Vec<_> = o0.4.state.axes.iter().map(|a| a.point).collect();
+            exact.iter().copied().min_by(|a, b| {
+                axis_distance(&problem, &a.0, &reference, &near)
+                    .total_cmp(&axis_distance(&problem, &b.0, &reference, &near))
+            })
+        });
+    let Some((state, runs, cost, _, initial)) = nearest.or(lowest_cost(&outcomes)).cloned() else {
         return Err(Error::Numerical("no attempt was made".into()));
     };
-    if !square && rms(&problem, &state).0 <= opts.accept_rms {
-        exact_fits = 1;
-    }
     // Identifiability is about what the data determine: without the range penalty (and
     // its offsets).
     let offsets = state.offsets.clone();
