@@ -274,11 +274,78 @@ pub(crate) struct Normal {
     gl: DVector<f64>,
 }
 
+/// Frames per partial sum of the Schur complement ([`Problem::schur_step`]).
+const REDUCE_CHUNK: usize = 8;
+
 fn diag_floor(d: f64, max: f64) -> f64 {
     d.max(1e-12 * max.max(1.0))
 }
 
 impl Problem {
+    /// Frame `f`'s block of the normal equations (`V`, `W`, its angle gradient), its share
+    /// of `U` and of the shared unknowns' gradient added to `u` and `gl`.
+    fn frame_system(
+        &self,
+        st: &State,
+        f: usize,
+        bounds: &Option<crate::problem::Bounds>,
+        u: &mut DMatrix<f64>,
+        gl: &mut DVector<f64>,
+    ) -> FrameSys {
+        let r = self.n_joints();
+        let nf = 4 * self.n_free();
+        let off = self.n_offsets() > 0;
+        let nl = self.n_global();
+        let all: Vec<usize> = (0..r).collect();
+        let mut v = DMatrix::zeros(r, r);
+        let mut w = DMatrix::zeros(nl, r);
+        let mut gt = DVector::zeros(r);
+        for k in 0..self.n_branches() {
+            let Some(b) = self.block(st, f, k, true) else {
+                continue;
+            };
+            let chain = &self.chains[k];
+            // Column lists for this block.
+            let cols: Vec<(usize, usize, usize)> = chain
+                .iter()
+                .enumerate()
+                .filter_map(|(c, &i)| self.axis_col[i].map(|ac| (c, i, ac)))
+                .collect();
+            for (ca, &ia) in chain.iter().enumerate() {
+                let ja = &b.jt[ca];
+                gt[ia] += dot6(ja, &b.r);
+                for (cb, &ib) in chain.iter().enumerate() {
+                    v[(ia, ib)] += dot6(ja, &b.jt[cb]);
+                }
+                for &(c, _, ac) in &cols {
+                    for a in 0..4 {
+                        w[(4 * ac + a, ia)] += dot6(&b.jl[c][a], ja);
+                    }
+                }
+            }
+            for &(c, _, ac) in &cols {
+                for a in 0..4 {
+                    let x = &b.jl[c][a];
+                    gl[4 * ac + a] += dot6(x, &b.r);
+                    for &(c2, _, ac2) in &cols {
+                        for a2 in 0..4 {
+                            u[(4 * ac + a, 4 * ac2 + a2)] += dot6(x, &b.jl[c2][a2]);
+                        }
+                    }
+                }
+            }
+        }
+        self.add_angle_terms(&st.angles[f], &all, bounds, &mut v, &mut gt, |i, wt, e| {
+            if off {
+                // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
+                w[(nf + i, i)] += wt;
+                u[(nf + i, nf + i)] += wt;
+                gl[nf + i] += wt * e;
+            }
+        });
+        FrameSys { v, w, gt }
+    }
+
     /// Assembles the normal equations (analytic Jacobian) at `st`.
     pub(crate) fn normal(&self, st: &State, prior: Option<&Prior>) -> Normal {
         let r = self.n_joints();
@@ -287,68 +354,29 @@ impl Problem {
         let nl = self.n_global();
         let f_count = self.n_frames - 1;
         let bounds = self.limit_bounds(st);
-        let all: Vec<usize> = (0..r).collect();
-        let per_frame: Vec<(FrameSys, DMatrix<f64>, DVector<f64>)> = (0..f_count)
-            .into_par_iter()
-            .map(|f| {
-                let mut v = DMatrix::zeros(r, r);
-                let mut w = DMatrix::zeros(nl, r);
-                let mut gt = DVector::zeros(r);
+        // The frames' shares of `U` and `g` are summed in chunks of frames fixed
+        // independently of the number of threads (the same sums on any number of threads),
+        // one `nl × nl` accumulator per chunk rather than per frame.
+        let frame_ids: Vec<usize> = (0..f_count).collect();
+        let per_chunk: Vec<(Vec<FrameSys>, DMatrix<f64>, DVector<f64>)> = frame_ids
+            .par_chunks(REDUCE_CHUNK)
+            .map(|ids| {
                 let mut u = DMatrix::zeros(nl, nl);
                 let mut gl = DVector::zeros(nl);
-                for k in 0..self.n_branches() {
-                    let Some(b) = self.block(st, f, k, true) else {
-                        continue;
-                    };
-                    let chain = &self.chains[k];
-                    // Column lists for this block.
-                    let cols: Vec<(usize, usize, usize)> = chain
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(c, &i)| self.axis_col[i].map(|ac| (c, i, ac)))
-                        .collect();
-                    for (ca, &ia) in chain.iter().enumerate() {
-                        let ja = &b.jt[ca];
-                        gt[ia] += dot6(ja, &b.r);
-                        for (cb, &ib) in chain.iter().enumerate() {
-                            v[(ia, ib)] += dot6(ja, &b.jt[cb]);
-                        }
-                        for &(c, _, ac) in &cols {
-                            for a in 0..4 {
-                                w[(4 * ac + a, ia)] += dot6(&b.jl[c][a], ja);
-                            }
-                        }
-                    }
-                    for &(c, _, ac) in &cols {
-                        for a in 0..4 {
-                            let x = &b.jl[c][a];
-                            gl[4 * ac + a] += dot6(x, &b.r);
-                            for &(c2, _, ac2) in &cols {
-                                for a2 in 0..4 {
-                                    u[(4 * ac + a, 4 * ac2 + a2)] += dot6(x, &b.jl[c2][a2]);
-                                }
-                            }
-                        }
-                    }
+                let mut sys = Vec::with_capacity(ids.len());
+                for &f in ids {
+                    sys.push(self.frame_system(st, f, &bounds, &mut u, &mut gl));
                 }
-                self.add_angle_terms(&st.angles[f], &all, &bounds, &mut v, &mut gt, |i, wt, e| {
-                    if off {
-                        // ∂/∂c_i of the same residual √w (c_i + Δθ − bound).
-                        w[(nf + i, i)] += wt;
-                        u[(nf + i, nf + i)] += wt;
-                        gl[nf + i] += wt * e;
-                    }
-                });
-                (FrameSys { v, w, gt }, u, gl)
+                (sys, u, gl)
             })
             .collect();
         let mut u = DMatrix::zeros(nl, nl);
         let mut gl = DVector::zeros(nl);
         let mut frames = Vec::with_capacity(f_count);
-        for (fs, uf, gf) in per_frame {
-            u += uf;
-            gl += gf;
-            frames.push(fs);
+        for (sys, uc, gc) in per_chunk {
+            u += uc;
+            gl += gc;
+            frames.extend(sys);
         }
         if let (true, Some((_, _, wt, first))) = (off, &bounds) {
             for (i, e) in first.iter().enumerate() {
@@ -399,37 +427,52 @@ impl Problem {
         let nl = n.u.nrows();
         let r = self.n_joints();
         let (order, single) = self.elimination_order();
-        let elim: Vec<_> = n
+        let elim: Vec<FrameElimination> = n
             .frames
             .par_iter()
-            .enumerate()
-            .map(|(f, fs)| {
+            .map(|fs| {
                 let max = (0..r).map(|i| fs.v[(i, i)]).fold(0.0, f64::max);
-                let el = FrameElimination::new(&fs.v, &order, |i| {
-                    lambda * diag_floor(fs.v[(i, i)], max)
-                })?;
-                let (z, zg) = el.reduce(&fs.w, gt(f), single);
-                Some((el, z, zg))
+                FrameElimination::new(&fs.v, &order, |i| lambda * diag_floor(fs.v[(i, i)], max))
             })
             .collect::<Option<Vec<_>>>()?;
+        // `Σ_j W_j V_j⁻¹ W_jᵀ` and `Σ_j W_j V_j⁻¹ g_j`, summed in chunks of frames fixed
+        // independently of the number of threads, the chunks then in order: the same sums,
+        // to the last bit, on any number of threads.
+        let (z, zg) = if fix_angles {
+            (vec![0.0; nl * nl], vec![0.0; nl])
+        } else {
+            let parts: Vec<(Vec<f64>, Vec<f64>)> = elim
+                .par_chunks(REDUCE_CHUNK)
+                .enumerate()
+                .map(|(c, els)| {
+                    let mut z = vec![0.0; nl * nl];
+                    let mut zg = vec![0.0; nl];
+                    for (k, el) in els.iter().enumerate() {
+                        let f = c * REDUCE_CHUNK + k;
+                        el.reduce_into(&n.frames[f].w, gt(f), single, &mut z, &mut zg);
+                    }
+                    (z, zg)
+                })
+                .collect();
+            let mut it = parts.into_iter();
+            let (mut z, mut zg) = it.next().unwrap_or((vec![0.0; nl * nl], vec![0.0; nl]));
+            for (pz, pg) in it {
+                z.iter_mut().zip(&pz).for_each(|(a, b)| *a += b);
+                zg.iter_mut().zip(&pg).for_each(|(a, b)| *a += b);
+            }
+            (z, zg)
+        };
         let umax = (0..nl).map(|i| n.u[(i, i)]).fold(0.0, f64::max);
-        let mut s = Mat::<f64>::zeros(nl, nl);
-        let mut b = Mat::<f64>::zeros(nl, 1);
-        for i in 0..nl {
-            for j in 0..nl {
-                s[(i, j)] = n.u[(i, j)];
-            }
-            s[(i, i)] += lambda * diag_floor(n.u[(i, i)], umax);
-            b[(i, 0)] = -gl[i];
-        }
-        for (_, z, zg) in elim.iter().filter(|_| !fix_angles) {
-            for i in 0..nl {
-                for j in 0..nl {
-                    s[(i, j)] -= z[(i, j)];
-                }
-                b[(i, 0)] += zg[i];
-            }
-        }
+        let s = Mat::<f64>::from_fn(nl, nl, |i, j| {
+            let zij = if i <= j { z[i + j * nl] } else { z[j + i * nl] };
+            let d = if i == j {
+                lambda * diag_floor(n.u[(i, i)], umax)
+            } else {
+                0.0
+            };
+            n.u[(i, j)] + d - zij
+        });
+        let b = Mat::<f64>::from_fn(nl, 1, |i, _| zg[i] - gl[i]);
         let dl: Vec<f64> = if nl > 0 {
             let llt = s.llt(Side::Lower).ok()?;
             let x = llt.solve(&b);
@@ -442,7 +485,7 @@ impl Problem {
             .par_iter()
             .zip(&n.frames)
             .enumerate()
-            .map(|(f, ((el, _, _), fs))| {
+            .map(|(f, (el, fs))| {
                 if fix_angles {
                     return vec![0.0; r];
                 }
@@ -1239,23 +1282,70 @@ impl FrameElimination {
         })
     }
 
-    /// `(W V⁻¹ Wᵀ, W V⁻¹ g)`; the first `single` rows of the order are the joints of one
-    /// branch only.
-    fn reduce(
+    /// Adds `W V⁻¹ Wᵀ` (its upper triangle, column-major `nl × nl`, into `z`) and `W V⁻¹ g`
+    /// (into `zg`); the first `single` rows of the order are the joints of one branch only.
+    /// The zeros are skipped, not multiplied: `Y = L⁻¹ Wᵀ` is formed by a forward
+    /// substitution that starts at each column's first non-zero row and skips the rows of
+    /// `L` that are zero below the diagonal (the other branches' rows, for a common chain),
+    /// and `YᵀY` sums each pair of columns over the shared rows and the overlap of their
+    /// single-branch rows only. Same arithmetic as the dense `L⁻¹` and `YᵀY` up to the
+    /// order of the additions of exact zeros.
+    fn reduce_into(
         &self,
         w: &DMatrix<f64>,
         g: &DVector<f64>,
         single: usize,
-    ) -> (DMatrix<f64>, DVector<f64>) {
+        z: &mut [f64],
+        zg: &mut [f64],
+    ) {
         let (r, nl) = (self.order.len(), w.nrows());
         let l = self.ch.l_dirty();
-        let mut y = DMatrix::from_fn(r, nl, |a, q| w[(q, self.order[a])]);
-        l.solve_lower_triangular_unchecked_mut(&mut y);
-        let mut gp = DVector::from_fn(r, |a, _| g[self.order[a]]);
-        l.solve_lower_triangular_unchecked_mut(&mut gp);
-        let ys = y.as_slice();
+        // Per column `i` of L, the end of its non-zero rows among the single-branch ones.
+        let l_end: Vec<usize> = (0..r)
+            .map(|i| {
+                if i + 1 >= single {
+                    return single.max(i + 1);
+                }
+                (i + 1..single)
+                    .rev()
+                    .find(|&a| l[(a, i)] != 0.0)
+                    .map_or(i + 1, |a| a + 1)
+            })
+            .collect();
+        let forward = |b: &mut [f64]| {
+            let start = b.iter().position(|x| *x != 0.0).unwrap_or(r);
+            for i in start..r {
+                if b[i] == 0.0 {
+                    continue;
+                }
+                let x = b[i] / l[(i, i)];
+                b[i] = x;
+                let lc = &l.as_slice()[i * r..(i + 1) * r];
+                for a in i + 1..l_end[i] {
+                    b[a] -= lc[a] * x;
+                }
+                for a in single.max(i + 1)..r {
+                    b[a] -= lc[a] * x;
+                }
+            }
+        };
+        // `Wᵀ` in the elimination order, read a column of `W` (one joint) at a time.
+        let mut ys = vec![0.0; r * nl];
+        for (a, &i) in self.order.iter().enumerate() {
+            for (q, x) in w.column(i).iter().enumerate() {
+                ys[q * r + a] = *x;
+            }
+        }
+        for c in ys.chunks_exact_mut(r) {
+            forward(c);
+        }
+        let mut gp: Vec<f64> = self.order.iter().map(|&i| g[i]).collect();
+        forward(&mut gp);
         let col = |q: usize| &ys[q * r..(q + 1) * r];
-        // Per column, the span of its non-zero rows among the single-branch ones.
+        // The non-zero columns, and per column the span of its non-zero single-branch rows.
+        let nz: Vec<usize> = (0..nl)
+            .filter(|&q| col(q).iter().any(|x| *x != 0.0))
+            .collect();
         let span: Vec<(usize, usize)> = (0..nl)
             .map(|q| {
                 let c = &col(q)[..single];
@@ -1266,22 +1356,38 @@ impl FrameElimination {
             })
             .collect();
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let mut z = DMatrix::<f64>::zeros(nl, nl);
-        for p in 0..nl {
-            let cp = col(p);
-            for q in p..nl {
-                let cq = col(q);
-                let (lo, hi) = (span[p].0.max(span[q].0), span[p].1.min(span[q].1));
-                let mut acc = dot(&cp[single..], &cq[single..]);
-                if lo < hi {
-                    acc += dot(&cp[lo..hi], &cq[lo..hi]);
+        // The shared rows (every column may have them): one rank-1 update per row, the
+        // row copied contiguous so that the update vectorises.
+        let mut row = vec![0.0; nl];
+        for a in single..r {
+            for (q, x) in row.iter_mut().enumerate() {
+                *x = ys[q * r + a];
+            }
+            for &q in &nz {
+                let v = row[q];
+                if v != 0.0 {
+                    let out = &mut z[q * nl..q * nl + q + 1];
+                    for (o, x) in out.iter_mut().zip(&row[..=q]) {
+                        *o += x * v;
+                    }
                 }
-                z[(p, q)] = acc;
-                z[(q, p)] = acc;
             }
         }
-        let zg = DVector::from_fn(nl, |q, _| dot(col(q), gp.as_slice()));
-        (z, zg)
+        // The single-branch rows: only pairs of columns whose spans overlap.
+        for (k, &q) in nz.iter().enumerate() {
+            let cq = col(q);
+            let (lq, hq) = span[q];
+            if lq < hq {
+                let out = &mut z[q * nl..(q + 1) * nl];
+                for &p in &nz[..=k] {
+                    let (lo, hi) = (span[p].0.max(lq), span[p].1.min(hq));
+                    if lo < hi {
+                        out[p] += dot(&col(p)[lo..hi], &cq[lo..hi]);
+                    }
+                }
+            }
+            zg[q] += dot(cq, &gp);
+        }
     }
 
     /// `V⁻¹ rhs` (rhs and result in joint order).

@@ -531,26 +531,44 @@ impl Problem {
                 t.k,
             ]
         };
-        let mut jt = vec![[0.0; 6]; n];
+        // The angle derivatives: `∂E/∂θ_c = ½ ŝ_c E` with `ŝ_c = P_c s_c P_c*` the joint's
+        // line carried by the prefix `P_c` (the thesis's screw in the data frame), so, with
+        // `E = r + ε d` and `ŝ_c = (l, m)`, the rotation part's derivative is `½ (w l + l × v)`
+        // (`r = (w, v)`) and the translation's `m + l × t` (`t` the translation of `E`): the
+        // same as `d_res(P_c ½ s_c exp_c S_c)` (the suffix `S_c`) without the products.
+        let (w_e, v_e) = (
+            e_full.real.w,
+            handsynth_dualquat::nalgebra::Vector3::new(e_full.real.i, e_full.real.j, e_full.real.k),
+        );
+        let t_e = e_full.translation();
+        let jt: Vec<[f64; 6]> = (0..n)
+            .map(|c| {
+                let sc = prefix[c].transform_line(&lines[c]);
+                let (l, m) = (sc.direction(), sc.moment());
+                let rot = (l * w_e + l.cross(&v_e)) * (ell * sigma);
+                let tr = m + l.cross(&t_e);
+                [rot.x, rot.y, rot.z * roll, tr.x, tr.y, tr.z]
+            })
+            .collect();
         let mut jl = if axis_jac {
             vec![[[0.0; 6]; 4]; n]
         } else {
             Vec::new()
         };
-        // suffix · T_1, built from the distal end.
-        let mut right = self.t1[k];
-        for c in (0..n).rev() {
-            let i = chain[c];
-            let left = prefix[c];
-            let s = DualQuat::from_line(&lines[c]);
-            jt[c] = d_res(left * (s * exps[c]).scale(0.5) * right);
-            if axis_jac && self.free[i] {
-                let sn = (0.5 * th[i]).sin();
-                for (a, dl) in axes[i].tangent_lines().iter().enumerate() {
-                    jl[c][a] = d_res(left * dl.scale(sn) * right);
+        if axis_jac {
+            // suffix · T_1, built from the distal end.
+            let mut right = self.t1[k];
+            for c in (0..n).rev() {
+                let i = chain[c];
+                if self.free[i] {
+                    let left = prefix[c];
+                    let sn = (0.5 * th[i]).sin();
+                    for (a, dl) in axes[i].tangent_lines().iter().enumerate() {
+                        jl[c][a] = d_res(left * dl.scale(sn) * right);
+                    }
                 }
+                right = exps[c] * right;
             }
-            right = exps[c] * right;
         }
         Some(Block { r, jt, jl })
     }
