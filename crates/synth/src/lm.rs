@@ -274,7 +274,8 @@ pub(crate) struct Normal {
     gl: DVector<f64>,
 }
 
-/// Frames per partial sum of the Schur complement ([`Problem::schur_step`]).
+/// Frames per partial sum of the normal equations' `U` and of the Schur complement: chunks
+/// fixed whatever the number of threads, so the sums are too.
 const REDUCE_CHUNK: usize = 8;
 
 fn diag_floor(d: f64, max: f64) -> f64 {
@@ -1288,8 +1289,8 @@ impl FrameElimination {
     /// substitution that starts at each column's first non-zero row and skips the rows of
     /// `L` that are zero below the diagonal (the other branches' rows, for a common chain),
     /// and `YᵀY` sums each pair of columns over the shared rows and the overlap of their
-    /// single-branch rows only. Same arithmetic as the dense `L⁻¹` and `YᵀY` up to the
-    /// order of the additions of exact zeros.
+    /// single-branch rows only. The same sums as the dense `L⁻¹` and `YᵀY` without their
+    /// zero terms, added in another order.
     fn reduce_into(
         &self,
         w: &DMatrix<f64>,
@@ -1313,8 +1314,7 @@ impl FrameElimination {
             })
             .collect();
         let forward = |b: &mut [f64]| {
-            let start = b.iter().position(|x| *x != 0.0).unwrap_or(r);
-            for i in start..r {
+            for i in 0..r {
                 if b[i] == 0.0 {
                     continue;
                 }

@@ -538,7 +538,7 @@ impl Problem {
         // same as `d_res(P_c ½ s_c exp_c S_c)` (the suffix `S_c`) without the products.
         let (w_e, v_e) = (
             e_full.real.w,
-            handsynth_dualquat::nalgebra::Vector3::new(e_full.real.i, e_full.real.j, e_full.real.k),
+            Vector3::new(e_full.real.i, e_full.real.j, e_full.real.k),
         );
         let t_e = e_full.translation();
         let jt: Vec<[f64; 6]> = (0..n)
@@ -550,21 +550,17 @@ impl Problem {
                 [rot.x, rot.y, rot.z * roll, tr.x, tr.y, tr.z]
             })
             .collect();
-        let mut jl = if axis_jac {
-            vec![[[0.0; 6]; 4]; n]
-        } else {
-            Vec::new()
-        };
+        // The axis derivatives need the suffixes `S_c · T_1`, built from the distal end.
+        let mut jl = Vec::new();
         if axis_jac {
-            // suffix · T_1, built from the distal end.
+            jl = vec![[[0.0; 6]; 4]; n];
             let mut right = self.t1[k];
             for c in (0..n).rev() {
                 let i = chain[c];
                 if self.free[i] {
-                    let left = prefix[c];
                     let sn = (0.5 * th[i]).sin();
                     for (a, dl) in axes[i].tangent_lines().iter().enumerate() {
-                        jl[c][a] = d_res(left * dl.scale(sn) * right);
+                        jl[c][a] = d_res(prefix[c] * dl.scale(sn) * right);
                     }
                 }
                 right = exps[c] * right;
