@@ -24,8 +24,15 @@ every step; scipy's stays at the start, which is harmless for rotations well bel
 Recovered: every axis within 1e-6 rad in direction and 1e-6 mm in position (distance of the
 fitted anchor point from the true line), as in the Rust example.
 
-Each scipy run is capped in wall time (--cap seconds, checked inside the residual function); a
-capped run keeps its best point so far and is reported as not converged, its time as ">= cap".
+Each scipy run is capped in wall time (checked inside the residual function): --cap seconds, or
+with --cap-factor F the larger of that and F times our time on the same instance (the default
+strategy's time on the nominal starts, when the instance has it), so that a capped run that has not
+recovered the subject shows a time ratio of at least F at a worse recovery. A capped run keeps its
+best point so far and is reported as not converged, its time as ">= cap".
+
+The nominal starts also carry `ours_solve`, `handsynth solve`'s default strategy (prior schedule,
+range penalty, hops, scaled attempts) from the same initialisation; the time ratios of those rows
+are against it, the others' against our plain LM.
 """
 
 from __future__ import annotations
@@ -252,6 +259,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("problems", help="JSON written by the peer_problems example")
     ap.add_argument("--cap", type=float, default=60.0, help="wall-time cap per scipy run, s")
+    ap.add_argument(
+        "--cap-factor",
+        type=float,
+        default=0.0,
+        help="cap each scipy run at the larger of --cap and this many times our time on the instance",
+    )
     ap.add_argument("--max-iter", type=int, default=200, help="iteration cap per scipy run")
     ap.add_argument("--markdown", help="write the summary table here")
     ap.add_argument("--solvers", default="lm,trf")
@@ -272,6 +285,18 @@ def main() -> int:
                 "per_iter": ours["seconds"] / max(1, ours["iterations"]),
             }
         )
+        ref = ours
+        if inst.get("ours_solve"):
+            ref = inst["ours_solve"]
+            rows.setdefault(key + ("ours_solve",), []).append(
+                {
+                    "seconds": ref["seconds"],
+                    "recovered": ref["recovered"],
+                    "status": "solve",
+                    "per_iter": ref["seconds"] / max(1, ref["iterations"]),
+                }
+            )
+        cap = max(args.cap, args.cap_factor * ref["seconds"])
         d = Design(inst, inst["init"])
         # Check the residual against the truth (zero) and our start cost.
         dt = Design(inst, inst["truth"])
@@ -282,7 +307,7 @@ def main() -> int:
             c0 = 0.5 * float(r0 @ r0)
             assert abs(c0 - inst["init_cost"]) <= 1e-9 * max(1.0, c0), (c0, inst["init_cost"])
         for sv in solvers:
-            r = run_scipy(d, sv, args.cap, args.max_iter)
+            r = run_scipy(d, sv, cap, args.max_iter)
             ed, ep = d.errors(r["x"], inst["truth"])
             rec = ed < 1e-6 and ep < 1e-6
             rows.setdefault(key + (sv,), []).append(
@@ -296,11 +321,12 @@ def main() -> int:
             print(
                 f"{inst['name']:45s} {sv:4s} {r['status']:9s} nfev {r['nfev']:7d} cost {r['cost']:.2e} "
                 f"dir {ed:.2e} pos {ep:.2e} rec {rec!s:5s} {r['seconds']:8.2f} s, ~{r['iterations']:.0f} it "
-                f"(ours {ours['seconds']:.4f} s, rec {ours['recovered']})",
+                f"(ours {ref['seconds']:.4f} s, rec {ref['recovered']}; cap {cap:.0f} s)",
                 flush=True,
             )
     names = {
         "ours": "handsynth LM (analytic, Schur)",
+        "ours_solve": "handsynth solve (default strategy)",
         "lm": "scipy `lm` (MINPACK lmdif, FD, dense QR)",
         "trf": "scipy `trf` + jac_sparsity (grouped FD, LSMR)",
     }
@@ -310,16 +336,18 @@ def main() -> int:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key in sorted({k[:3] for k in rows}, key=lambda k: (k[0], k[1], k[2] != "perturbed")):
-        ours_t = statistics.median(x["seconds"] for x in rows[key + ("ours",)])
+        # Time ratios against the default strategy where the instances have it.
+        ref = "ours_solve" if key + ("ours_solve",) in rows else "ours"
+        ours_t = statistics.median(x["seconds"] for x in rows[key + (ref,)])
         ours_it = statistics.median(x["per_iter"] for x in rows[key + ("ours",)])
-        for sv in ["ours"] + solvers:
+        for sv in ["ours", "ours_solve"] + solvers:
             rs = rows.get(key + (sv,), [])
             if not rs:
                 continue
             med = statistics.median(x["seconds"] for x in rs)
             capped = sum(x["status"] == "capped" for x in rs)
             lb = ">= " if capped > len(rs) / 2 else ""
-            ratio = "1" if sv == "ours" else f"{lb}{med / ours_t:.0f}"
+            ratio = f"{lb}{med / ours_t:.3g}"
             pit = statistics.median(x["per_iter"] for x in rs)
             lines.append(
                 f"| {names[sv]} | {key[0]} | {key[1]} | {key[2]} | "

@@ -10,7 +10,12 @@
 //! nominal hand through [`initialise`]. Every instance is solved by plain
 //! [`levenberg_marquardt`] (default options: analytic Jacobian, Schur complement), no prior,
 //! no restarts, from exactly the state written to the file, so that the peers solve the same
-//! problem from the same start. The time is the median of 3 runs.
+//! problem from the same start. The time is the median of 3 runs. The nominal starts are also
+//! solved by [`solve`] with its default options (`handsynth solve`'s default strategy: prior
+//! schedule, range penalty, hops, scaled attempts, from the nominal hand through the same
+//! [`initialise`]), recorded as `ours_solve` (one run).
+//!
+//! `PEER_ONLY="full hand:50"` (comma-separated `problem:m`): only those instances.
 //!
 //! JSON (one object, `instances` array), dual quaternions as 8 numbers
 //! `[w, x, y, z, ε w, ε x, ε y, ε z]` in the displacement convention `Q = r + ε ½ t r`:
@@ -28,7 +33,9 @@ use handsynth_dualquat::DualQuat;
 use handsynth_kinematics::{axes_at, nominal_hand, TreeModel};
 use handsynth_synth::init::state_from_model;
 use handsynth_synth::quality::axis_errors;
-use handsynth_synth::{initialise, levenberg_marquardt, Axis, Control, LmOptions, Problem, State};
+use handsynth_synth::{
+    initialise, levenberg_marquardt, solve, Axis, Control, LmOptions, Problem, SolveOptions, State,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
@@ -116,11 +123,20 @@ fn main() {
             [27, 50],
         ),
     ];
+    let only: Option<Vec<String>> = std::env::var("PEER_ONLY")
+        .ok()
+        .map(|v| v.split(',').map(|x| x.trim().to_string()).collect());
     let nominal = nominal_hand();
     let mut instances = Vec::new();
     println!("problem       m  subject start      ours: iters  cost       max dir err  max pos err  recovered  time");
     for (name, branches, ms) in configs {
         for m in ms {
+            if only
+                .as_ref()
+                .is_some_and(|o| !o.contains(&format!("{name}:{m}")))
+            {
+                continue;
+            }
             for s in 0..n_subjects {
                 let full = support::subject(7000 + s, 5f64.to_radians(), 2.0);
                 let subj: TreeModel = full.select_branches(branches).expect("branches");
@@ -163,6 +179,32 @@ fn main() {
                         "{name:12} {m:3} {s:7} {start:10} {:5}  {:.2e}   {ed:.2e}     {ep:.2e}     {rec:9}  {:.4} s",
                         sum.iterations, sum.final_cost, times[1]
                     );
+                    // The default strategy, from the nominal hand (the same initialisation).
+                    let ours_solve = (start == "nominal").then(|| {
+                        let t0 = Instant::now();
+                        let sol = solve(&task, &nominal, &SolveOptions::default(), &mut |_| {
+                            Control::Continue
+                        })
+                        .expect("solve");
+                        let seconds = t0.elapsed().as_secs_f64();
+                        let (ed, ep) = support::max_errors(&sol, &task);
+                        let rec = ed < 1e-6 && ep < 1e-6;
+                        let iterations: usize = sol.runs.iter().map(|r| r.iterations).sum();
+                        println!(
+                            "{name:12} {m:3} {s:7} {start:10} solve {iterations:5}  {:.2e}   {ed:.2e}     {ep:.2e}     {rec:9}  {seconds:.4} s (default strategy, {} attempt(s))",
+                            sol.cost, sol.attempts
+                        );
+                        json!({
+                            "solver": "ours (handsynth solve default strategy)",
+                            "seconds": seconds,
+                            "iterations": iterations,
+                            "attempts": sol.attempts,
+                            "final_cost": sol.cost,
+                            "max_dir": ed,
+                            "max_pos": ep,
+                            "recovered": rec,
+                        })
+                    });
                     let chains: Vec<Vec<usize>> = problem.chains.clone();
                     instances.push(json!({
                         "name": format!("{name} m={m} subject={s} start={start}"),
@@ -190,6 +232,7 @@ fn main() {
                             "max_pos": ep,
                             "recovered": rec,
                         },
+                        "ours_solve": ours_solve,
                     }));
                 }
             }
