@@ -30,6 +30,9 @@ fn main() {
     if let Ok(s) = std::env::var("INNER") {
         opts.lm.inner_iterations = s.parse().unwrap();
     }
+    if let Ok(s) = std::env::var("LAMDEC") {
+        opts.lm.lambda_decrease = s.parse().unwrap();
+    }
     if std::env::var("GEO").is_ok() {
         opts.lm.geodesic = true;
     }
@@ -90,7 +93,12 @@ fn main() {
         if camera {
             task = support::in_camera(&task, 3000 + s);
         }
-        let sol = match solve(&task, &nominal_hand(), &opts, &mut |_| Control::Continue) {
+        // INITSCALE: start from the nominal hand scaled about its base origin.
+        let init = match std::env::var("INITSCALE") {
+            Ok(x) => nominal_hand().scaled(x.parse().unwrap()),
+            Err(_) => nominal_hand(),
+        };
+        let sol = match solve(&task, &init, &opts, &mut |_| Control::Continue) {
             Ok(s) => s,
             Err(e) => {
                 println!("subject {s}: error {e}");

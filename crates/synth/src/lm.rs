@@ -106,6 +106,19 @@ pub struct LmOptions {
     /// See `plateau_window`.
     #[serde(default)]
     pub plateau_reduction: f64,
+    /// Smallest factor by which an accepted step lowers the damping λ (Nielsen's rule
+    /// `λ ← λ · max(this, 1 − (2ρ − 1)³)`, ρ the ratio of actual to predicted reduction;
+    /// the classic value and the default is 1/3). [`crate::SolveOptions`] uses 0.1, measured
+    /// as part of its session 8 defaults (BENCHMARKS.md, must-show 1): with it the m = 50
+    /// recovery took 14 % fewer LM iterations and 20 % less time than with 1/3, the other
+    /// options equal; the prior-free final runs were not shorter (median 77 and 78
+    /// iterations), the hops and scaled attempts were.
+    #[serde(default = "default_lambda_decrease")]
+    pub lambda_decrease: f64,
+}
+
+fn default_lambda_decrease() -> f64 {
+    1.0 / 3.0
 }
 
 impl Default for LmOptions {
@@ -122,6 +135,7 @@ impl Default for LmOptions {
             geodesic: false,
             plateau_window: 0,
             plateau_reduction: 0.0,
+            lambda_decrease: default_lambda_decrease(),
         }
     }
 }
@@ -162,6 +176,12 @@ impl LmOptions {
             return Err(Error::InvalidOptions(format!(
                 "the plateau reduction must be in [0, 1), got {}",
                 self.plateau_reduction
+            )));
+        }
+        if !(self.lambda_decrease > 0.0 && self.lambda_decrease < 1.0) {
+            return Err(Error::InvalidOptions(format!(
+                "the damping decrease factor must be in (0, 1), got {}",
+                self.lambda_decrease
             )));
         }
         if !(self.cost_floor >= 0.0) {
@@ -680,6 +700,15 @@ impl Problem {
     }
 }
 
+/// An inner (per-frame angle) iteration that lowers its frame's cost by this relative amount
+/// or less ends that frame's iterations. Measured (session 8, `recovery` example at m = 50,
+/// subject 3, callgrind): with 1e-14 a frame took 6.4 Gauss-Newton steps on average (linear convergence
+/// on the non-zero residuals of the runs with the prior on, each step gaining less than the
+/// last) and the inner iterations were a third of a solve's instructions; with 1e-9 the same
+/// solve took 21 % less time (1.11 s to 0.87 s). The runs' own stops are relative reductions of 1e-3 in 10
+/// iterations and 1e-10, far above what the looser inner stop leaves.
+const INNER_REL_IMPROVEMENT: f64 = 1e-9;
+
 impl Problem {
     /// Adds one frame's angle-prior and joint-range terms of the joints `vars` to its angle
     /// block `v` and gradient `g` (row `l` for joint `vars[l]`) at angles `th`; `active(i, w,
@@ -749,7 +778,8 @@ impl Problem {
     }
 
     /// Damped Gauss-Newton on relative frame `f`'s angles alone from `th0`, axes held: up
-    /// to `iterations` steps, each accepted only when it lowers the frame's cost. With `sub`,
+    /// to `iterations` steps, each accepted only when it lowers the frame's cost, ending
+    /// after a step that lowers it by a relative [`INNER_REL_IMPROVEMENT`] or less. With `sub`,
     /// only that branch's own joints move and only its terms count (the other angles held).
     /// Returns the angles and their sum of squares ([`Problem::frame_sq`]).
     fn optimise_frame(
@@ -826,7 +856,7 @@ impl Problem {
                     th = cand;
                     c = c2;
                     mu = (mu * 0.1).max(1e-12);
-                    improved = rel > 1e-14;
+                    improved = rel > INNER_REL_IMPROVEMENT;
                     break;
                 }
                 mu *= 10.0;
@@ -1556,7 +1586,7 @@ pub fn levenberg_marquardt(
                     let rel_pred = pred / cost;
                     st = cand;
                     cost = c_new;
-                    lambda *= (1.0_f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    lambda *= opts.lambda_decrease.max(1.0 - (2.0 * rho - 1.0).powi(3));
                     lambda = lambda.max(1e-15);
                     nu = 2.0;
                     need_jac = true;

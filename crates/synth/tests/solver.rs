@@ -316,7 +316,26 @@ fn square_data_run_every_attempt_and_count_their_exact_fits() {
         assert!(sol.rms.0 <= opts.accept_rms, "m = {m}: {:?}", sol.rms);
         assert!(sol.exact_fits >= 1, "m = {m}");
         if !square {
-            assert_eq!((sol.attempts, sol.exact_fits), (1, 1), "m = {m}");
+            // The first exact fit ends the solve: a second attempt only when the first
+            // (the same run alone, without further scales) did not fit exactly.
+            let single = solve(
+                &task,
+                &nominal_hand(),
+                &SolveOptions {
+                    restart_scales: Vec::new(),
+                    ..opts.clone()
+                },
+                &mut |_| Control::Continue,
+            )
+            .unwrap();
+            let first_exact = single.rms.0 <= opts.accept_rms;
+            assert_eq!(
+                sol.attempts,
+                if first_exact { 1 } else { 2 },
+                "m = {m}: {:?}",
+                single.rms
+            );
+            assert_eq!(sol.exact_fits, 1, "m = {m}");
             continue;
         }
         assert_eq!(sol.attempts, 2, "every attempt runs on square data");
