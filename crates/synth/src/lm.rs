@@ -702,11 +702,12 @@ impl Problem {
 
 /// An inner (per-frame angle) iteration that lowers its frame's cost by this relative amount
 /// or less ends that frame's iterations. Measured (session 8, `recovery` example at m = 50,
-/// subject 3, callgrind): with 1e-14 a frame took 6.4 Gauss-Newton steps on average (linear convergence
-/// on the non-zero residuals of the runs with the prior on, each step gaining less than the
-/// last) and the inner iterations were a third of a solve's instructions; with 1e-9 the same
-/// solve took 21 % less time (1.11 s to 0.87 s). The runs' own stops are relative reductions of 1e-3 in 10
-/// iterations and 1e-10, far above what the looser inner stop leaves.
+/// subject 3, callgrind): with 1e-14 a frame took 6.4 Gauss-Newton steps on average (linear
+/// convergence on the non-zero residuals of the runs with the prior on, each step gaining
+/// less than the last) and the inner iterations were a third of a solve's instructions; with
+/// 1e-9 the same solve took 21 % less time (1.11 s to 0.87 s). The runs' own stops are
+/// relative reductions of 1e-3 in 10 iterations and 1e-10, far above what the looser inner
+/// stop leaves.
 const INNER_REL_IMPROVEMENT: f64 = 1e-9;
 
 impl Problem {
@@ -779,8 +780,9 @@ impl Problem {
 
     /// Damped Gauss-Newton on relative frame `f`'s angles alone from `th0`, axes held: up
     /// to `iterations` steps, each accepted only when it lowers the frame's cost, ending
-    /// after a step that lowers it by a relative [`INNER_REL_IMPROVEMENT`] or less. With `sub`,
-    /// only that branch's own joints move and only its terms count (the other angles held).
+    /// after a step that lowers it by a relative [`INNER_REL_IMPROVEMENT`] or less. With
+    /// `sub`, only that branch's own joints move and only its terms count (the other angles
+    /// held).
     /// Returns the angles and their sum of squares ([`Problem::frame_sq`]).
     fn optimise_frame(
         &self,
