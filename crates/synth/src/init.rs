@@ -167,14 +167,12 @@ fn ik_round(
     // Each round only feeds the next estimate of the base and mountings: measured (session
     // 6, m = 50), every round ran its 100 iterations creeping by under 0.1 % per few
     // iterations after the first 10-60; with the plateau stop the five rounds take 0.05 s
-    // instead of 0.3 s and end at the same initial RMS (0.80 mm instead of 0.79 mm). The
-    // damping falls as in the solve's runs (`SolveOptions`' 0.1, measured with it).
+    // instead of 0.3 s and end at the same initial RMS (0.80 mm instead of 0.79 mm).
     let opts = LmOptions {
         max_iterations: 100,
         tolerance: 1e-10,
         plateau_window: IK_PLATEAU_WINDOW,
         plateau_reduction: IK_PLATEAU_REDUCTION,
-        lambda_decrease: 0.1,
         ..LmOptions::default()
     };
     let (st, _) = levenberg_marquardt(&p, st, None, &opts, &mut |_| Control::Continue)?;

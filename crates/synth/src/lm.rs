@@ -108,11 +108,11 @@ pub struct LmOptions {
     pub plateau_reduction: f64,
     /// Smallest factor by which an accepted step lowers the damping λ (Nielsen's rule
     /// `λ ← λ · max(this, 1 − (2ρ − 1)³)`, ρ the ratio of actual to predicted reduction;
-    /// the classic value and the default is 1/3). [`crate::SolveOptions`] uses 0.1, measured
-    /// as part of its session 8 defaults (BENCHMARKS.md, must-show 1): with it the m = 50
-    /// recovery took 14 % fewer LM iterations and 20 % less time than with 1/3, the other
-    /// options equal; the prior-free final runs were not shorter (median 77 and 78
-    /// iterations), the hops and scaled attempts were.
+    /// the classic value and the default is 1/3). Measured (session 8, BENCHMARKS.md): 0.1 in
+    /// the solve's runs, with the shorter prior schedule, took 14 % fewer LM iterations and
+    /// 20 % less time on the m = 50 recovery than 1/3 with the same schedule; the prior-free
+    /// final runs were not shorter (median 77 and 78 iterations), the hops and scaled
+    /// attempts were.
     #[serde(default = "default_lambda_decrease")]
     pub lambda_decrease: f64,
 }
@@ -702,13 +702,12 @@ impl Problem {
 
 /// An inner (per-frame angle) iteration that lowers its frame's cost by this relative amount
 /// or less ends that frame's iterations. Measured (session 8, `recovery` example at m = 50,
-/// subject 3, callgrind): with 1e-14 a frame took 6.4 Gauss-Newton steps on average (linear
-/// convergence on the non-zero residuals of the runs with the prior on, each step gaining
-/// less than the last) and the inner iterations were a third of a solve's instructions; with
-/// 1e-9 the same solve took 21 % less time (1.11 s to 0.87 s). The runs' own stops are
-/// relative reductions of 1e-3 in 10 iterations and 1e-10, far above what the looser inner
-/// stop leaves.
-const INNER_REL_IMPROVEMENT: f64 = 1e-9;
+/// subject 3, callgrind): with 1e-14 a frame takes 6.4 Gauss-Newton steps on average (linear
+/// convergence on the non-zero residuals of the runs with the prior on) and the inner
+/// iterations are a third of a solve's instructions; 1e-9 made that solve 21 % faster (1.11 s
+/// to 0.87 s), but over 20 subjects it lost one (19 / 20) and, with the other session 8
+/// changes, near the minimal number of frames it lost more (BENCHMARKS.md), so 1e-14 stays.
+const INNER_REL_IMPROVEMENT: f64 = 1e-14;
 
 impl Problem {
     /// Adds one frame's angle-prior and joint-range terms of the joints `vars` to its angle

@@ -6,17 +6,17 @@
 //!    the axes fixed by earlier stages held; then the whole tree together, from the staged
 //!    solution and without prior.
 //! 3. In every stage, Levenberg-Marquardt with a prior pulling the axes toward the initial
-//!    model, relaxed step by step (`prior_schedule`, default `1, 0.01, 0.0001, 0`: a weight
-//!    of 1 is `m − 1` frames' worth of data per axis, i.e. the whole data set; until session
-//!    7 `1, 0.1, 0.01, 0.001, 0.0001, 0`, measured against it in BENCHMARKS.md).
+//!    model, relaxed step by step (`prior_schedule`, default `1, 0.1, 0.01, 0.001, 0.0001,
+//!    0`: a weight of 1 is `m − 1` frames' worth of data per axis, i.e. the whole data set).
 //!    The prior keeps the first iterations, when the angles are still those of the nominal
 //!    hand, from running to a far-away exact solution; the last step has no prior, so an
 //!    exact solution of the data is exact. The runs with the prior on end at their own
 //!    plateau (`prior_plateau_window`/`prior_plateau_reduction`, default as the others':
 //!    less than 0.1 % in 10 iterations; 1 % in 3 is faster, see the measurement at
 //!    [`SolveOptions::prior_plateau_window`]).
-//!    Every run lowers its damping by up to 10 times per accepted step (`lm.lambda_decrease`
-//!    0.1; plain LM: 1/3).
+//!    Measured (session 8, BENCHMARKS.md): `1, 0.01, 0.0001, 0` with `lm.lambda_decrease`
+//!    0.1 and a looser inner stop is 2-3x faster at m = 50 (39 of 40 recovered instead of
+//!    40) but slower and worse at 30 frames, so it is not the default.
 //! 4. While the prior is on, every LM step is followed by *inner iterations*
 //!    (`lm.inner_iterations`, default 10; the last, prior-free run has none):
 //!    each frame's angles re-optimised with the axes held (as Ceres's inner iterations, a
@@ -225,11 +225,10 @@ impl Default for SolveOptions {
                 inner_iterations: 10,
                 plateau_window: PLATEAU_WINDOW,
                 plateau_reduction: PLATEAU_REDUCTION,
-                lambda_decrease: 0.1,
                 ..LmOptions::default()
             },
             rot_scale: 50.0,
-            prior_schedule: vec![1.0, 1e-2, 1e-4, 0.0],
+            prior_schedule: vec![1.0, 1e-1, 1e-2, 1e-3, 1e-4, 0.0],
             stages: Vec::new(),
             restarts: 0,
             restart_scales: default_restart_scales(),

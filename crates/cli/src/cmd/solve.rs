@@ -24,7 +24,7 @@ displacements (design equations, thesis eq. 4.29) by a structured Levenberg-Marq
 per-frame joint angles are eliminated by a Schur complement and the reduced system for the axes \
 is solved with faer. Default strategy: inverse-kinematics initialisation (base transform, marker \
 mountings, angles of every frame), then LM runs with a prior toward the initial model relaxed \
-step by step (weights 1, 0.01, 0.0001, 0; --prior), inner iterations that \
+step by step (weights 1, 0.1, 0.01, 0.001, 0.0001, 0; --prior), inner iterations that \
 re-optimise every frame's angles after each step (--inner), a joint-range penalty on the \
 absolute angles the relative ones imply (--range-weight), then, while the fit is not exact \
 (RMS above 1e-12 mm), basin hopping: every frame's angles re-solved with the axes held from \
@@ -101,7 +101,7 @@ pub struct Args {
     #[arg(long, value_name = "S,...|none")]
     pub restart_scales: Option<String>,
     /// Prior weights toward the initial model, one LM run each, relaxed in this order
-    /// (comma list; default 1,0.01,0.0001,0).
+    /// (comma list; default 1,0.1,0.01,0.001,0.0001,0).
     #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
     pub prior: Vec<f64>,
     /// Inner iterations: after every LM step each frame's angles are re-optimised with the
