@@ -238,6 +238,14 @@ fn main() {
             }
         }
     }
+    if instances.is_empty() {
+        eprintln!(
+            "PEER_ONLY={:?} matches no instance (expected problem:m among index+middle:45, \
+             index+middle:50, full hand:27, full hand:50)",
+            std::env::var("PEER_ONLY").unwrap_or_default()
+        );
+        std::process::exit(2);
+    }
     let doc = json!({
         "schema": "handsynth-peer-problems/1",
         "dq_layout": "[w,x,y,z, eps w,eps x,eps y,eps z], Q = r + eps 1/2 t r",
