@@ -258,3 +258,78 @@ fn solve_refuses_bad_restart_scales_and_plateau() {
         "{e}"
     );
 }
+
+/// `--posterior` on noisy data writes the maximum a posteriori fit with posterior standard
+/// deviations; on exact data it says why there is none; its options are checked.
+#[test]
+fn solve_posterior_writes_the_map_fit_and_refuses_bad_options() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let noisy = dir.path().join("noisy.json");
+    let exact = dir.path().join("exact.json");
+    let base = ["gen-data", "--subject", "--seed", "5", "--poses", "50"];
+    ok(&[&base[..], &["--pose-noise", "0.2,0.2", "-o", s(&noisy)]].concat());
+    ok(&[&base[..], &["-o", s(&exact)]].concat());
+    let quick = [
+        "-f",
+        "index,middle",
+        "--restart-scales",
+        "none",
+        "--axis-hops",
+        "0",
+        "--posterior",
+        "--rot-scale",
+        "57.3",
+    ];
+    let summary = |out: &Path| -> serde_json::Value {
+        let t = std::fs::read_to_string(out.join("summary.json")).expect("summary");
+        serde_json::from_str(&t).expect("json")
+    };
+    let out = dir.path().join("o1");
+    let msg = ok(&[&["solve", s(&noisy), "-o", s(&out)][..], &quick[..]].concat());
+    let v = summary(&out);
+    assert_eq!(v["estimate"], "maximum a posteriori", "{msg}");
+    let noise = v["posterior"]["pose_noise_mm"].as_f64().expect("noise");
+    assert!((0.1..0.4).contains(&noise), "estimated pose noise {noise}");
+    assert_eq!(v["posterior"]["noise_given"], false);
+    for a in v["axes"].as_array().expect("axes") {
+        let sd = a["position_std_mm"]
+            .as_f64()
+            .expect("posterior σ for every axis");
+        assert!(sd > 0.0 && sd < 50.0, "{a}");
+    }
+    assert!(msg.contains("maximum a posteriori"), "{msg}");
+    // Exact data: the fit is its own estimate, and the summary says why.
+    let out = dir.path().join("o2");
+    ok(&[&["solve", s(&exact), "-o", s(&out)][..], &quick[..]].concat());
+    let v = summary(&out);
+    assert_eq!(v["estimate"], "least squares");
+    let why = v["posterior_unavailable"].as_str().expect("reason");
+    assert!(why.contains("fitted exactly"), "{why}");
+    // Bad options.
+    let out = dir.path().join("o3");
+    let e = fails(&[
+        "solve",
+        s(&exact),
+        "-o",
+        s(&out),
+        "--variability",
+        "0.1,2,1",
+    ]);
+    assert!(e.contains("give --posterior too"), "{e}");
+    let e = fails(&[
+        "solve",
+        s(&exact),
+        "-o",
+        s(&out),
+        "--posterior",
+        "--variability",
+        "0.1,2",
+    ]);
+    assert!(e.contains("expected 3"), "{e}");
+    let e = fails(&["solve", s(&exact), "-o", s(&out), "--pose-noise=-1"]);
+    assert!(e.contains("--pose-noise"), "{e}");
+    let e = fails(&["gen-data", "--pose-noise", "0.2", "-o", s(&out)]);
+    assert!(e.contains("expected MM,DEG"), "{e}");
+    let e = fails(&["gen-data", "--pose-noise=-0.2,1", "-o", s(&out)]);
+    assert!(e.contains("non-negative"), "{e}");
+}

@@ -101,6 +101,41 @@ pub fn generate_task<R: Rng>(model: &TreeModel, opts: &GenOptions, rng: &mut R) 
     task
 }
 
+/// Adds measurement noise to every nail pose of `task`: each pose is moved in its own frame
+/// by a rotation vector with independent `N(0, sigma_rad²)` components and a translation with
+/// independent `N(0, sigma_mm²)` components (the noise model of the synthesis crate's
+/// predicted standard deviations, with `ℓ = sigma_mm / sigma_rad`). The truth is kept.
+pub fn add_pose_noise<R: Rng>(
+    task: &mut Task,
+    sigma_mm: f64,
+    sigma_rad: f64,
+    rng: &mut R,
+) -> Result<(), Error> {
+    use rand_distr::{Distribution, Normal};
+    let normal = |s: f64, what: &str| {
+        // (`Normal` itself accepts a negative standard deviation.)
+        Normal::new(0.0, s)
+            .ok()
+            .filter(|_| s >= 0.0)
+            .ok_or_else(|| Error::Data {
+                context: "pose noise".into(),
+                message: format!(
+                    "the {what} standard deviation must be finite and non-negative, got {s}"
+                ),
+            })
+    };
+    let (nt, nr) = (
+        normal(sigma_mm, "translation")?,
+        normal(sigma_rad, "rotation")?,
+    );
+    for p in task.poses.iter_mut().flatten().flatten() {
+        let w = Vector3::from_fn(|_, _| nr.sample(rng));
+        let t = Vector3::from_fn(|_, _| nt.sample(rng));
+        *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+    }
+    Ok(())
+}
+
 /// How a subject differs from the nominal model ([`random_subject`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SubjectOptions {

@@ -34,7 +34,8 @@ pub use fk::{
     relative_poses,
 };
 pub use gen::{
-    generate_angles, generate_task, random_subject, rng_for, GenOptions, SubjectOptions,
+    add_pose_noise, generate_angles, generate_task, random_subject, rng_for, GenOptions,
+    SubjectOptions,
 };
 pub use hand::{nominal_hand, Finger};
 pub use model::{Branch, Joint, TreeModel};

@@ -481,10 +481,8 @@ fn run_ga(
     // The starting model moved onto the data: the reference of the fitted models, the seeds
     // and the prior.
     let reference = initialise(anatomical.unwrap_or(&topology), task, s.rot_scale)?;
-    let prior = (anatomical.is_some() && s.prior > 0.0).then(|| Prior {
-        axes: reference.state.axes.clone(),
-        weight: s.prior,
-    });
+    let prior = (anatomical.is_some() && s.prior > 0.0)
+        .then(|| Prior::new(reference.state.axes.clone(), s.prior));
     let mut mech = MechanismGa::new(
         &problem,
         prior.as_ref(),

@@ -4,7 +4,7 @@ use handsynth_synth::{
     self as hsy, dims as hdims, JacobianMode, LinearSolver, SolveOptions, Termination,
 };
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyString};
 
 use crate::arrays::{self, ArrayIn};
 use crate::choice::Choices;
@@ -85,6 +85,42 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
     d.set_item("per_branch_starts", o.per_branch_starts)?;
     d.set_item("nearest_exact", o.nearest_exact)?;
+    d.set_item("posterior", o.posterior.is_some())?;
+    // None: the default variability (see solve's docs).
+    d.set_item("variability", None::<Vec<f64>>)?;
+    d.set_item("pose_noise", o.pose_noise)?;
+    Ok(d)
+}
+
+/// The identifiability report as a dict (see :attr:`Solution.identifiability`).
+fn identifiability_dict<'py>(
+    py: Python<'py>,
+    id: &hsy::quality::Identifiability,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("parameters", id.parameters)?;
+    d.set_item("rank", id.rank)?;
+    d.set_item("condition", id.condition)?;
+    d.set_item("min_relative_eigenvalue", id.min_relative_eigenvalue)?;
+    d.set_item("residual_variance", id.residual_variance)?;
+    let und: Vec<(String, &str, f64)> = id
+        .undetermined
+        .iter()
+        .map(|u| {
+            let kind = match u.kind {
+                hsy::quality::ParamKind::Direction => "direction",
+                hsy::quality::ParamKind::Position => "position",
+            };
+            (u.joint.clone(), kind, u.null_share)
+        })
+        .collect();
+    d.set_item("undetermined", und)?;
+    let std: Vec<(String, Option<f64>, Option<f64>)> = id
+        .std_devs
+        .iter()
+        .map(|s| (s.joint.clone(), s.direction, s.position))
+        .collect();
+    d.set_item("std_devs", std)?;
     Ok(d)
 }
 
@@ -205,32 +241,40 @@ impl PySolution {
     /// ``(joint, direction_rad or None, position_mm or None)``).
     #[getter]
     fn identifiability<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let id = &self.sol.identifiability;
+        identifiability_dict(py, &self.sol.identifiability)
+    }
+
+    /// With ``posterior=True``: the maximum a posteriori fit under the variability prior, a
+    /// dict with ``model``, ``angles`` (m, r), ``cost`` and ``rms_position`` (without the
+    /// prior), ``pose_noise`` (mm), ``noise_given``, ``from_initial`` (the run that gave it
+    /// started from the initial model rather than the least-squares fit) and
+    /// ``identifiability`` (its ``std_devs`` are posterior standard deviations); or a str
+    /// saying why there is none (exact data, no noise estimate at the minimal number of
+    /// frames); None without ``posterior``.
+    #[getter]
+    fn posterior<'py>(&self, py: Python<'py>) -> Result<Option<Bound<'py, PyAny>>> {
+        let Some(p) = &self.sol.posterior else {
+            return Ok(None);
+        };
+        let p = match p {
+            Ok(p) => p,
+            Err(why) => return Ok(Some(PyString::new(py, why).into_any())),
+        };
         let d = PyDict::new(py);
-        d.set_item("parameters", id.parameters)?;
-        d.set_item("rank", id.rank)?;
-        d.set_item("condition", id.condition)?;
-        d.set_item("min_relative_eigenvalue", id.min_relative_eigenvalue)?;
-        d.set_item("residual_variance", id.residual_variance)?;
-        let und: Vec<(String, &str, f64)> = id
-            .undetermined
-            .iter()
-            .map(|u| {
-                let kind = match u.kind {
-                    hsy::quality::ParamKind::Direction => "direction",
-                    hsy::quality::ParamKind::Position => "position",
-                };
-                (u.joint.clone(), kind, u.null_share)
-            })
-            .collect();
-        d.set_item("undetermined", und)?;
-        let std: Vec<(String, Option<f64>, Option<f64>)> = id
-            .std_devs
-            .iter()
-            .map(|s| (s.joint.clone(), s.direction, s.position))
-            .collect();
-        d.set_item("std_devs", std)?;
-        Ok(d)
+        d.set_item("model", PyTreeModel(p.model.clone()))?;
+        let r = p.model.dof();
+        let data: Vec<f64> = p.angles.iter().flatten().copied().collect();
+        d.set_item("angles", arrays::to_py(py, data, &[p.angles.len(), r])?)?;
+        d.set_item("cost", p.cost)?;
+        d.set_item("rms_position", p.rms.0)?;
+        d.set_item("pose_noise", p.pose_noise)?;
+        d.set_item("noise_given", p.noise_given)?;
+        d.set_item("from_initial", p.from_initial)?;
+        d.set_item(
+            "identifiability",
+            identifiability_dict(py, &p.identifiability)?,
+        )?;
+        Ok(Some(d.into_any()))
     }
 
     /// Errors of every fitted axis against true axes in the same frame and configuration
@@ -413,6 +457,20 @@ fn progress_dict<'py>(
 ///     At the minimal number of frames (square design equations), run every attempt even
 ///     after an exact fit and return the exact fit nearest the initial model
 ///     (``Solution.exact_fits`` counts the distinct ones); False: the first exact fit.
+/// posterior : bool
+///     After the fit, also the maximum a posteriori fit under a Gaussian prior of how hands
+///     vary around ``model`` (:attr:`Solution.posterior`): for noisy data, where the data
+///     alone leave the weakest axes far outside the linear regime.
+/// variability : sequence of float
+///     The prior's standard deviations: relative link length, axis tilt (rad per
+///     component), axis offset (mm per component), optionally followed by the frame-1
+///     joint angles (rad), base rotation (rad) and base translation (mm) that the
+///     initialisation estimates. Default: the generic subjects (lengths ±15 %, tilts up to
+///     5°, offsets up to 2 mm: 0.0866, 0.0356, 0.816) and 0.2, 0.1, 10.
+/// pose_noise : float
+///     Pose noise of the data, mm per translation component (rotation: this / rot_scale),
+///     for the predicted standard deviations and the posterior; default: estimated from the
+///     residual (impossible at the minimal number of frames).
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -433,7 +491,7 @@ fn progress_dict<'py>(
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
     plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
     prior_plateau_reduction = None, per_branch_starts = None, nearest_exact = None,
-    progress = None
+    posterior = None, variability = None, pose_noise = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -467,6 +525,9 @@ pub fn solve(
     prior_plateau_reduction: Option<f64>,
     per_branch_starts: Option<bool>,
     nearest_exact: Option<bool>,
+    posterior: Option<bool>,
+    variability: Option<Vec<f64>>,
+    pose_noise: Option<f64>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PySolution> {
     let mut o = SolveOptions::default();
@@ -553,6 +614,37 @@ pub fn solve(
     }
     if let Some(v) = nearest_exact {
         o.nearest_exact = v;
+    }
+    if let Some(v) = pose_noise {
+        o.pose_noise = Some(v);
+    }
+    match (posterior.unwrap_or(false), variability) {
+        (false, Some(_)) => {
+            return Err(Error::Value(
+                "variability is the prior of posterior=True: pass posterior=True too".into(),
+            ))
+        }
+        (false, None) => {}
+        (true, v) => {
+            let mut var = hsy::prior::Variability::default();
+            match v.as_deref() {
+                None => {}
+                Some([l, t, off]) => {
+                    (var.length, var.tilt, var.offset) = (*l, *t, *off);
+                }
+                Some([l, t, off, a, br, bt]) => {
+                    (var.length, var.tilt, var.offset) = (*l, *t, *off);
+                    (var.angle, var.base_rotation, var.base_translation) = (*a, *br, *bt);
+                }
+                Some(x) => {
+                    return Err(Error::Value(format!(
+                        "variability: {} values, expected 3 (length, tilt_rad, offset_mm) or 6 (..., angle_rad, base_rotation_rad, base_translation_mm)",
+                        x.len()
+                    )))
+                }
+            }
+            o.posterior = Some(var);
+        }
     }
     o.validate()?;
     let task = &task.0;

@@ -201,3 +201,28 @@ def test_range_and_inner_options_are_checked(synthetic):
         hs.solve(task, hand, max_iterations=0, inner_iterations=0)
     with pytest.raises(OverflowError):
         hs.solve(task, hand, inner_iterations=-1)
+
+
+def test_posterior_fit_and_its_options(synthetic):
+    """posterior=True adds the maximum a posteriori fit under the variability prior (here
+    after a short least-squares run, whose residual gives the noise estimate)."""
+    _, _, task = synthetic
+    short = dict(restarts=0, restart_scales=[], axis_hops=0, angle_starts=0, max_iterations=30)
+    sol = hs.solve(task, hs.nominal_hand(), **short)
+    assert sol.posterior is None
+    sol = hs.solve(task, hs.nominal_hand(), posterior=True, **short)
+    p = sol.posterior
+    assert isinstance(p, dict), p
+    assert p["pose_noise"] > 0 and not p["noise_given"]
+    assert p["angles"].shape == sol.angles.shape
+    assert p["model"].dof == 26
+    stds = p["identifiability"]["std_devs"]
+    assert len(stds) == 26 and all(s[2] is None or s[2] > 0 for s in stds)
+    given = hs.solve(task, hs.nominal_hand(), posterior=True, pose_noise=0.3, **short)
+    assert given.posterior["noise_given"] and given.posterior["pose_noise"] == 0.3
+    with pytest.raises(ValueError, match="posterior=True"):
+        hs.solve(task, hs.nominal_hand(), variability=[0.1, 0.03, 1.0], **short)
+    with pytest.raises(ValueError, match="expected 3"):
+        hs.solve(task, hs.nominal_hand(), posterior=True, variability=[0.1, 0.03], **short)
+    with pytest.raises(ValueError, match="pose noise"):
+        hs.solve(task, hs.nominal_hand(), pose_noise=-1.0, **short)

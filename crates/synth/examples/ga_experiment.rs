@@ -46,10 +46,7 @@ fn main() {
     );
     let problem = Problem::new(&subject, &task, 50.0).expect("problem");
     let reference = initialise(&nominal, &task, 50.0).expect("initialisation");
-    let prior = Prior {
-        axes: reference.state.axes.clone(),
-        weight: 1.0,
-    };
+    let prior = Prior::new(reference.state.axes.clone(), 1.0);
     let mut ga = MechanismGa::new(
         &problem,
         anatomical.then_some(&prior),

@@ -11,6 +11,9 @@
 //!   quality report (errors against a truth, predicted standard deviations, undetermined
 //!   parameters).
 //!
+//! * [`prior`]: a Gaussian prior on the axes from a model of how subjects vary, for the
+//!   maximum a posteriori fit of noisy data ([`SolveOptions::posterior`]) and its posterior
+//!   standard deviations ([`quality::posterior`]).
 //! * [`noise`]: the noise experiments of thesis App. A (start from the truth perturbed).
 //! * [`ga`]: the hybrid genetic algorithm (thesis §5.3.2-5.4, App. B), resumable and
 //!   deterministic whatever the thread count.
@@ -29,6 +32,7 @@ pub mod ga;
 pub mod init;
 mod lm;
 pub mod noise;
+pub mod prior;
 pub mod problem;
 pub mod quality;
 mod solve;
@@ -40,4 +44,6 @@ pub use lm::{
     Termination,
 };
 pub use problem::{Axis, Prior, Problem, State};
-pub use solve::{check_frames, fitted_model, is_square, solve, Solution, SolveOptions, Stage};
+pub use solve::{
+    check_frames, fitted_model, is_square, solve, PosteriorFit, Solution, SolveOptions, Stage,
+};

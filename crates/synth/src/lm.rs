@@ -407,7 +407,21 @@ impl Problem {
                 }
             }
         }
-        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+        if let Some((p, root)) = prior
+            .filter(|p| p.weight > 0.0)
+            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
+        {
+            let (res, jac) = self.gaussian_prior_rows(st, p, root);
+            for (e, g) in res.iter().zip(&jac) {
+                let nz: Vec<usize> = (0..g.len()).filter(|&c| g[c] != 0.0).collect();
+                for &c in &nz {
+                    gl[c] += g[c] * e;
+                    for &c2 in &nz {
+                        u[(c, c2)] += g[c] * g[c2];
+                    }
+                }
+            }
+        } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..r {
                 let Some(ac) = self.axis_col[i] else { continue };
                 let (res, j) = self.prior_block(st, p, i);
@@ -597,7 +611,12 @@ impl Problem {
                 }
             }
         }
-        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+        if let Some((p, root)) = prior
+            .filter(|p| p.weight > 0.0)
+            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
+        {
+            out.extend(self.gaussian_prior_rows(st, p, root).0);
+        } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..self.n_joints() {
                 if self.free[i] {
                     out.extend_from_slice(&self.prior_block(st, p, i).0);
@@ -1157,7 +1176,14 @@ impl Problem {
             .collect();
         let mut gj: Vec<Vec<f64>> = Vec::new();
         let mut gr: Vec<f64> = Vec::new();
-        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+        if let Some((p, root)) = prior
+            .filter(|p| p.weight > 0.0)
+            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
+        {
+            let (res, jac) = self.gaussian_prior_rows(st, p, root);
+            gr.extend(res);
+            gj.extend(jac);
+        } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..r {
                 let Some(ac) = self.axis_col[i] else { continue };
                 let (res, j) = self.prior_block(st, p, i);
@@ -1752,7 +1778,7 @@ impl Problem {
 }
 
 impl Problem {
-    /// The analytic Jacobian as a dense matrix, in the layout of [`Problem::fd_jacobian`]
+    /// The analytic Jacobian as a dense matrix, in the layout of `Problem::fd_jacobian`
     /// (rows: data blocks frame-major, 6 per branch; columns: 4 per free axis, then `r` per
     /// frame). Without priors. For tests and small problems.
     pub fn jacobian_dense(&self, st: &State) -> Mat<f64> {

@@ -3,7 +3,7 @@
 //! (`--noise-trans`) and the joint angles (`--noise-angle`), and record how far the
 //! solution it reaches is from the truth.
 //!
-//! Each axis is moved on its manifold ([`Axis::retract`]) by a tangent step whose two
+//! Each axis is moved on its manifold ([`crate::Axis::retract`]) by a tangent step whose two
 //! rotation components are `N(0, σ_rot)` (rad) and whose two translation components are
 //! `N(0, σ_trans)` (mm); every relative angle gets `N(0, σ_angle)` (rad). The experiment runs
 //! `levels` noise levels, the sigmas scaled by `l / levels` for `l = 1..=levels` (the thesis's

@@ -34,7 +34,7 @@
 //! `∂Q/∂Δθ_i = A_i (½ S_i e_i) B_i` and, as `e_i = cos(θ/2) + sin(θ/2) S_i` is linear in
 //! `S_i`, `∂Q/∂δ = A_i (sin(θ_i/2) ∂S_i/∂δ) B_i`; then `∂E = T_j⁻¹ ∂Q T_1`.
 
-use handsynth_dualquat::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use handsynth_dualquat::nalgebra::{DMatrix, Quaternion, UnitQuaternion, Vector3};
 use handsynth_dualquat::{exp_revolute, DualQuat, Line};
 use handsynth_kinematics::{Task, TreeModel};
 
@@ -133,12 +133,33 @@ impl State {
 pub(crate) type Bounds = (Vec<f64>, Vec<f64>, f64, Vec<f64>);
 
 /// The prior: a pull of every free axis toward a reference axis.
+///
+/// Plain ([`Prior::new`]): per free axis the rows `w (ℓ Δs, Δp)`, `Δs` the difference of the
+/// unit directions (sense-aligned), `Δp` that of the anchor points across the reference
+/// direction, `ℓ` the problem's mm per rad, `w = √(weight (m − 1))`. Gaussian
+/// ([`Prior::gaussian`]): the rows `R Δ` over all axes together, `Δ` the tangent coordinates
+/// of the axes relative to the reference ones.
 #[derive(Clone, Debug)]
 pub struct Prior {
     /// Reference axes (global joint order).
     pub axes: Vec<Axis>,
-    /// Weight, relative to one frame's worth of data per axis.
+    /// Weight, relative to one frame's worth of data per axis (plain prior only; a weight
+    /// of 0 turns either kind off).
     pub weight: f64,
+    /// The Gaussian prior's square-root information `R` (4 rows and columns per joint,
+    /// global joint order), or `None` for the plain pull.
+    pub root: Option<std::sync::Arc<DMatrix<f64>>>,
+}
+
+impl Prior {
+    /// The plain pull toward `axes` with `weight`.
+    pub fn new(axes: Vec<Axis>, weight: f64) -> Self {
+        Prior {
+            axes,
+            weight,
+            root: None,
+        }
+    }
 }
 
 /// One residual block's value and derivatives.
@@ -669,6 +690,55 @@ impl Problem {
         (r, [rot(u), rot(v), mv(u), mv(v)])
     }
 
+    /// The Gaussian prior's rows `R Δ` ([`Prior::gaussian`]) and their derivatives by the
+    /// free axes' parameters (per row, `n_global()` values; zero for the offsets).
+    pub(crate) fn gaussian_prior_rows(
+        &self,
+        st: &State,
+        prior: &Prior,
+        root: &DMatrix<f64>,
+    ) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let r = self.n_joints();
+        let nl = self.n_global();
+        let mut delta = vec![0.0; 4 * r];
+        // Per joint, ∂Δ/∂δ_a (rows: the 4 coordinates).
+        let mut dd = vec![[[0.0; 4]; 4]; r];
+        for i in 0..r {
+            let (a, c) = (&st.axes[i], &prior.axes[i]);
+            // The position is that of the line's point nearest the reference anchor, so that
+            // Δ depends on the line only, not on where its own anchor sits along it.
+            let t = a.dir.dot(&(c.point - a.point));
+            let foot = a.point + a.dir * t;
+            delta[4 * i..4 * i + 4].copy_from_slice(&crate::prior::tangent_delta(c, &a.dir, &foot));
+            let (u0, v0) = c.tangent();
+            let sgn = if a.dir.dot(&c.dir) < 0.0 { -1.0 } else { 1.0 };
+            let (u, v) = a.tangent();
+            for (x, e) in [u, v].iter().enumerate() {
+                let ds = e.cross(&a.dir);
+                dd[i][0][x] = sgn * ds.dot(&u0);
+                dd[i][1][x] = sgn * ds.dot(&v0);
+                let dfoot = ds * t + a.dir * ds.dot(&(c.point - a.point));
+                dd[i][2][x] = dfoot.dot(&u0);
+                dd[i][3][x] = dfoot.dot(&v0);
+                dd[i][2][2 + x] = e.dot(&u0);
+                dd[i][3][2 + x] = e.dot(&v0);
+            }
+        }
+        let rows = root.nrows();
+        let mut res = vec![0.0; rows];
+        let mut jac = vec![vec![0.0; nl]; rows];
+        for q in 0..rows {
+            res[q] = (0..4 * r).map(|k| root[(q, k)] * delta[k]).sum();
+            for i in 0..r {
+                let Some(ac) = self.axis_col[i] else { continue };
+                for x in 0..4 {
+                    jac[q][4 * ac + x] = (0..4).map(|k| root[(q, 4 * i + k)] * dd[i][k][x]).sum();
+                }
+            }
+        }
+        (res, jac)
+    }
+
     /// Total cost `½ Σ r²` including the prior.
     pub fn cost(&self, st: &State, prior: Option<&Prior>) -> f64 {
         let mut c = self.data_cost(st).0;
@@ -686,7 +756,17 @@ impl Problem {
                 }
             }
         }
-        if let Some(p) = prior.filter(|p| p.weight > 0.0) {
+        if let Some((p, root)) = prior
+            .filter(|p| p.weight > 0.0)
+            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
+        {
+            c += self
+                .gaussian_prior_rows(st, p, root)
+                .0
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>();
+        } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..self.n_joints() {
                 if self.free[i] {
                     c += self

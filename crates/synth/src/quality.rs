@@ -30,14 +30,26 @@
 //! H)(I + U Uᵀ))`, so `σ̂² = Σ r² / (rows − rank(J) + tr(UᵀU) − tr(UᵀHU))`. Where the
 //! system is square (as many residuals as unknowns: thesis Table 5.2's minimal `m`) the data
 //! are fitted exactly and `σ²` cannot be estimated: give it.
+//!
+//! # With a prior: the posterior
+//! At realistic pose noise (0.2 mm / 0.2°) nail poses leave this hand's weakest axes (nearly
+//! parallel flexion axes, a nearly concurrent wrist) with predicted σ of ~1 rad and ~500 mm
+//! even at m = 50: far outside the linear regime the formula above assumes, where the actual
+//! errors saturate and no longer follow it. [`posterior`] is the report at the maximum a
+//! posteriori fit under a Gaussian prior ([`crate::prior`]: how subjects vary around the
+//! initial model, its covariance moved to the first frame's configuration), with `S`
+//! replaced by `S + P`: the prior bounds what the data leave, the prediction stays in the
+//! linear regime, and it is consistent with the actual errors when the subject comes from
+//! the prior's population (BENCHMARKS.md, issue 3 must-show 2). What the data alone
+//! determine (`undetermined`, `rank`, `condition`) is still reported from `S`.
 
 use faer::{Mat, Side};
-use handsynth_dualquat::nalgebra::DVector;
 use handsynth_dualquat::nalgebra::Vector3;
+use handsynth_dualquat::nalgebra::{DMatrix, DVector};
 use handsynth_dualquat::Line;
 use serde::{Deserialize, Serialize};
 
-use crate::problem::{Problem, State};
+use crate::problem::{Prior, Problem, State};
 
 /// Error of one fitted axis against the truth.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -131,16 +143,12 @@ pub struct Identifiability {
 pub fn reduced_spectrum(problem: &Problem, st: &State) -> Vec<f64> {
     let n = problem.normal(st, None);
     let s = problem.reduced_matrix(&n);
-    let nl = s.nrows();
-    let d: Vec<f64> = (0..nl).map(|i| s[(i, i)].max(1e-300).sqrt()).collect();
-    let a = Mat::<f64>::from_fn(nl, nl, |i, j| s[(i, j)] / (d[i] * d[j]));
-    let Ok(eig) = a.self_adjoint_eigen(Side::Lower) else {
+    let Some(inv) = ScaledInverse::new(&s, 0.0) else {
         return Vec::new();
     };
-    let mut ev: Vec<f64> = (0..nl).map(|i| eig.S()[i]).collect();
+    let mut ev: Vec<f64> = inv.ev.iter().map(|e| e / inv.max).collect();
     ev.sort_by(f64::total_cmp);
-    let max = ev.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
-    ev.iter().map(|e| e / max).collect()
+    ev
 }
 
 /// The identifiability report at `st` (no prior; see the module docs), the pose noise
@@ -157,6 +165,114 @@ pub fn identifiability_with(
     st: &State,
     rank_tolerance: f64,
     pose_noise_mm: Option<f64>,
+) -> Identifiability {
+    report(problem, st, rank_tolerance, pose_noise_mm, None)
+}
+
+/// The posterior report at `st`, the maximum a posteriori estimate under the Gaussian
+/// `prior` ([`Prior::gaussian`], made for the same `pose_noise_mm`): what the data do and do
+/// not determine as in [`identifiability`] (from the data alone), and standard deviations
+/// from the posterior information `M = S + P` (`P` the prior's, per axis):
+///
+/// `Cov = σ² (M⁻¹ + Σ_c g_c g_cᵀ)`, `g_c = M⁻¹ (b_l − Σ_j W_j V_j⁻¹ b_θj)`,
+///
+/// the sandwich `M⁻¹ (Jᵀ C J + σ² P) M⁻¹` when the subject's axes differ from the prior's by
+/// its covariance `σ² P⁻¹`. Where the data determine an axis well this is the plain
+/// prediction; where they do not, it tends to the prior's spread instead of growing far
+/// beyond the linear regime. Parameters the data alone leave undetermined keep `None`.
+pub fn posterior(
+    problem: &Problem,
+    st: &State,
+    rank_tolerance: f64,
+    pose_noise_mm: f64,
+    prior: &Prior,
+) -> Identifiability {
+    report(
+        problem,
+        st,
+        rank_tolerance,
+        Some(pose_noise_mm),
+        Some(prior),
+    )
+}
+
+/// An inverse of a symmetric positive semi-definite matrix `A` on its determined subspace,
+/// from the eigen-decomposition of `D⁻¹ A D⁻¹`, `D² = diag(A)`.
+struct ScaledInverse {
+    d: Vec<f64>,
+    u: Mat<f64>,
+    ev: Vec<f64>,
+    /// Indices of the eigenvalues at least `rank_tolerance` times the largest.
+    det: Vec<usize>,
+    /// Indices of the others.
+    null: Vec<usize>,
+    max: f64,
+}
+
+impl ScaledInverse {
+    fn new(s: &DMatrix<f64>, rank_tolerance: f64) -> Option<Self> {
+        let nl = s.nrows();
+        let d: Vec<f64> = (0..nl).map(|i| s[(i, i)].max(1e-300).sqrt()).collect();
+        let a = Mat::<f64>::from_fn(nl, nl, |i, j| s[(i, j)] / (d[i] * d[j]));
+        let eig = a.self_adjoint_eigen(Side::Lower).ok()?;
+        let ev: Vec<f64> = (0..nl).map(|i| eig.S()[i]).collect();
+        let max = ev
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let (det, null) = (0..nl).partition(|&i| ev[i] >= rank_tolerance * max);
+        Some(ScaledInverse {
+            d,
+            u: eig.U().to_owned(),
+            ev,
+            det,
+            null,
+            max,
+        })
+    }
+
+    /// `A⁺ rhs` and `rhsᵀ A⁺ rhs`.
+    fn apply(&self, rhs: &DVector<f64>) -> (Vec<f64>, f64) {
+        let nl = self.d.len();
+        let y: Vec<f64> = (0..nl).map(|p| rhs[p] / self.d[p]).collect();
+        let mut g = vec![0.0; nl];
+        let mut norm = 0.0;
+        for &e in &self.det {
+            let c: f64 = (0..nl).map(|p| self.u[(p, e)] * y[p]).sum::<f64>() / self.ev[e];
+            norm += c * c * self.ev[e];
+            for (p, gp) in g.iter_mut().enumerate() {
+                *gp += self.u[(p, e)] * c / self.d[p];
+            }
+        }
+        (g, norm)
+    }
+
+    /// Diagonal entry `p` of `A⁺`.
+    fn diag(&self, p: usize) -> f64 {
+        self.det
+            .iter()
+            .map(|&e| self.u[(p, e)] * self.u[(p, e)] / self.ev[e])
+            .sum::<f64>()
+            / (self.d[p] * self.d[p])
+    }
+
+    /// Length of unit vector `p`'s part in the null space.
+    fn null_share(&self, p: usize) -> f64 {
+        self.null
+            .iter()
+            .map(|&c| self.u[(p, c)] * self.u[(p, c)])
+            .sum::<f64>()
+            .sqrt()
+    }
+}
+
+fn report(
+    problem: &Problem,
+    st: &State,
+    rank_tolerance: f64,
+    pose_noise_mm: Option<f64>,
+    prior: Option<&Prior>,
 ) -> Identifiability {
     let names = problem.model.qualified_joint_names();
     let n = problem.normal(st, None);
@@ -190,14 +306,7 @@ pub fn identifiability_with(
             std_devs: Vec::new(),
         };
     }
-    let d: Vec<f64> = (0..nl).map(|i| s[(i, i)].max(1e-300).sqrt()).collect();
-    let mut a = Mat::<f64>::zeros(nl, nl);
-    for i in 0..nl {
-        for j in 0..nl {
-            a[(i, j)] = s[(i, j)] / (d[i] * d[j]);
-        }
-    }
-    let Ok(eig) = a.self_adjoint_eigen(Side::Lower) else {
+    let Some(data) = ScaledInverse::new(&s, rank_tolerance) else {
         let residual_variance = given.unwrap_or_else(simple_estimate);
         return Identifiability {
             parameters: nl,
@@ -210,51 +319,26 @@ pub fn identifiability_with(
             std_devs: Vec::new(),
         };
     };
-    let ev: Vec<f64> = (0..nl).map(|i| eig.S()[i]).collect();
-    let u = eig.U();
-    let max = ev
-        .iter()
-        .copied()
-        .fold(0.0, f64::max)
-        .max(f64::MIN_POSITIVE);
-    let null: Vec<usize> = (0..nl).filter(|&i| ev[i] < rank_tolerance * max).collect();
-    let det: Vec<usize> = (0..nl).filter(|&i| ev[i] >= rank_tolerance * max).collect();
-    let min_det = det.iter().map(|&i| ev[i]).fold(f64::INFINITY, f64::min);
-    // S⁺ applied to a reduced right-hand side, and its S⁺-norm.
-    let pinv = |rhs: &DVector<f64>| -> (Vec<f64>, f64) {
-        let y: Vec<f64> = (0..nl).map(|p| rhs[p] / d[p]).collect();
-        let mut g = vec![0.0; nl];
-        let mut norm = 0.0;
-        for &e in &det {
-            let c: f64 = (0..nl).map(|p| u[(p, e)] * y[p]).sum::<f64>() / ev[e];
-            norm += c * c * ev[e];
-            for (p, gp) in g.iter_mut().enumerate() {
-                *gp += u[(p, e)] * c / d[p];
-            }
-        }
-        (g, norm)
-    };
+    // The posterior information adds the prior's blocks to the axes' diagonal.
+    let post = prior.and_then(|p| {
+        ScaledInverse::new(&problem.reduced_matrix(&problem.normal(st, Some(p))), 1e-15)
+    });
+    let inv = post.as_ref().unwrap_or(&data);
     let shared: Vec<(Vec<f64>, f64)> = problem
         .shared_first_pose_terms(st, &n)
         .iter()
         .map(|(rhs, q)| {
-            let (g, norm) = pinv(rhs);
+            let (g, norm) = inv.apply(rhs);
             (g, norm + q)
         })
         .collect();
     // tr((I − H)(I + U Uᵀ)) = rows − rank(J) + tr(UᵀU) − tr(UᵀHU).
     let hat_u: f64 = shared.iter().map(|(_, h)| h).sum();
-    let dof = (rows as f64 - (det.len() + angle_unknowns) as f64) + (rows as f64 - hat_u);
+    let dof = (rows as f64 - (data.det.len() + angle_unknowns) as f64) + (rows as f64 - hat_u);
     // Estimated only where there are more residuals than unknowns: a square system fits
     // the noise exactly (up to its rank deficiency, which says nothing of the noise).
     let over = rows > nl + angle_unknowns;
     let residual_variance = given.unwrap_or(if over && dof > 0.5 { cost / dof } else { 0.0 });
-    let share = |p: usize| -> f64 {
-        null.iter()
-            .map(|&c| u[(p, c)] * u[(p, c)])
-            .sum::<f64>()
-            .sqrt()
-    };
     let mut undetermined = Vec::new();
     let mut std_devs = Vec::new();
     for (c, &i) in free.iter().enumerate() {
@@ -263,7 +347,9 @@ pub fn identifiability_with(
             .into_iter()
             .enumerate()
         {
-            let sh = share(4 * c + 2 * kind_i).max(share(4 * c + 2 * kind_i + 1));
+            let sh = data
+                .null_share(4 * c + 2 * kind_i)
+                .max(data.null_share(4 * c + 2 * kind_i + 1));
             if sh >= 0.5 {
                 und[kind_i] = true;
                 undetermined.push(Undetermined {
@@ -275,13 +361,8 @@ pub fn identifiability_with(
         }
         // Covariance diagonal: σ² (D⁻¹ U Λ⁺ Uᵀ D⁻¹ + Σ_c g_c g_cᵀ).
         let var = |p: usize| -> f64 {
-            let own = det
-                .iter()
-                .map(|&e| u[(p, e)] * u[(p, e)] / ev[e])
-                .sum::<f64>()
-                / (d[p] * d[p]);
             let first_pose: f64 = shared.iter().map(|(g, _)| g[p] * g[p]).sum();
-            (own + first_pose) * residual_variance
+            (inv.diag(p) + first_pose) * residual_variance
         };
         let dir = (var(4 * c) + var(4 * c + 1)).sqrt();
         let pos = (var(4 * c + 2) + var(4 * c + 3)).sqrt();
@@ -291,11 +372,16 @@ pub fn identifiability_with(
             position: (!und[1]).then_some(pos),
         });
     }
+    let min_det = data
+        .det
+        .iter()
+        .map(|&i| data.ev[i])
+        .fold(f64::INFINITY, f64::min);
     Identifiability {
         parameters: nl,
-        rank: det.len(),
-        condition: max / min_det,
-        min_relative_eigenvalue: ev.iter().copied().fold(f64::INFINITY, f64::min) / max,
+        rank: data.det.len(),
+        condition: data.max / min_det,
+        min_relative_eigenvalue: data.ev.iter().copied().fold(f64::INFINITY, f64::min) / data.max,
         undetermined,
         residual_variance,
         noise_given: given.is_some(),

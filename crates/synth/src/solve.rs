@@ -70,8 +70,9 @@ use serde::{Deserialize, Serialize};
 use crate::dims::min_frames;
 use crate::init::{initialise, Initial};
 use crate::lm::{levenberg_marquardt, Control, Iteration, LmOptions, LmSummary};
+use crate::prior::{variability_covariance, Variability};
 use crate::problem::{Prior, Problem, State};
-use crate::quality::{identifiability, Identifiability};
+use crate::quality::{identifiability_with, Identifiability};
 use crate::Error;
 
 /// One stage: the branches it solves.
@@ -124,11 +125,11 @@ pub struct SolveOptions {
     #[serde(default = "default_prior_tolerance")]
     pub prior_tolerance: f64,
     /// Basin hopping over the angles: random starting points (uniform in the joint ranges)
-    /// tried per frame when the final run ends above `accept_rms` ([`hop`]); 0: off.
+    /// tried per frame when the final run ends above `accept_rms` (`hop`); 0: off.
     #[serde(default = "default_angle_starts")]
     pub angle_starts: usize,
     /// Basin hopping over the axes: random perturbations of every axis tried when the
-    /// angle hops no longer help ([`hop`]); 0: off.
+    /// angle hops no longer help (`hop`); 0: off.
     #[serde(default = "default_axis_hops")]
     pub axis_hops: usize,
     /// Sizes of the axis perturbations, used in turn, as multiples of `20 rad/mm` times the
@@ -165,6 +166,17 @@ pub struct SolveOptions {
     /// subject was the nearer of the two to the initial model in four.
     #[serde(default = "default_true")]
     pub nearest_exact: bool,
+    /// After the fit, also the maximum a posteriori fit under the Gaussian prior of this
+    /// variability model around the initial model ([`crate::prior`]), with its posterior
+    /// standard deviations ([`Solution::posterior`]): for noisy data, where the data alone
+    /// leave the weakest axes far outside the linear regime. `None`: not done.
+    #[serde(default)]
+    pub posterior: Option<Variability>,
+    /// The pose noise, mm per translation component (`/ ℓ` per rotation component), for the
+    /// predicted standard deviations and the posterior: `None` estimates it from the
+    /// residual, which the minimal number of frames does not allow.
+    #[serde(default)]
+    pub pose_noise: Option<f64>,
 }
 
 fn default_true() -> bool {
@@ -246,6 +258,8 @@ impl Default for SolveOptions {
             prior_plateau_window: default_prior_plateau_window(),
             prior_plateau_reduction: default_prior_plateau_reduction(),
             nearest_exact: true,
+            posterior: None,
+            pose_noise: None,
         }
     }
 }
@@ -254,6 +268,14 @@ impl SolveOptions {
     /// Checks the numbers.
     pub fn validate(&self) -> Result<(), Error> {
         self.lm.validate()?;
+        if let Some(n) = self.pose_noise.filter(|n| !(n.is_finite() && *n > 0.0)) {
+            return Err(Error::InvalidOptions(format!(
+                "pose noise must be a positive number of mm, got {n}"
+            )));
+        }
+        if let Some(v) = &self.posterior {
+            v.validate()?;
+        }
         if !(self.rot_scale > 0.0 && self.rot_scale.is_finite()) {
             return Err(Error::InvalidOptions(format!(
                 "rotation scale must be positive, got {}",
@@ -369,6 +391,36 @@ pub struct Solution {
     /// means the data admit several hands ([`SolveOptions::nearest_exact`]); then the one
     /// nearest the initial model is returned.
     pub exact_fits: usize,
+    /// The maximum a posteriori fit ([`SolveOptions::posterior`]), or why there is none.
+    pub posterior: Option<Result<PosteriorFit, String>>,
+}
+
+/// The maximum a posteriori fit under the variability prior ([`SolveOptions::posterior`]).
+#[derive(Clone, Debug)]
+pub struct PosteriorFit {
+    /// The fitted model (as [`Solution::model`]).
+    pub model: TreeModel,
+    /// Its unknowns.
+    pub state: State,
+    /// Per frame (frame 1 first, zeros), the relative joint angles.
+    pub angles: Vec<Vec<f64>>,
+    /// Data cost `½ Σ r²` at the fit (no prior).
+    pub cost: f64,
+    /// RMS nail position (mm) and rotation (rad) error.
+    pub rms: (f64, f64),
+    /// What the data determine, and the posterior standard deviations.
+    pub identifiability: Identifiability,
+    /// The pose noise used, mm.
+    pub pose_noise: f64,
+    /// Whether it was given ([`SolveOptions::pose_noise`]) rather than estimated.
+    pub noise_given: bool,
+    /// The prior's model.
+    pub variability: Variability,
+    /// The LM run that gave the fit.
+    pub run: LmSummary,
+    /// Whether that run started from the initial model (the prior's centre) rather than
+    /// from the least-squares fit (both are run; the lower posterior cost is kept).
+    pub from_initial: bool,
 }
 
 /// Are the design equations of `problem` square (Table 5.2's independent equations `n_f⁰`,
@@ -492,10 +544,7 @@ fn attempt(
             opts.prior_schedule.clone()
         };
         for &w in &schedule {
-            let prior = Prior {
-                axes: prior_axes.to_vec(),
-                weight: w,
-            };
+            let prior = Prior::new(prior_axes.to_vec(), w);
             let rn = run_no;
             // Inner iterations only while the prior holds the axes: without it they hurt
             // the final convergence (measured: from the truth perturbed by 0.003 rad /
@@ -838,7 +887,7 @@ pub fn solve(
     // its offsets).
     let offsets = state.offsets.clone();
     problem.set_limits(None);
-    let ident = identifiability(&problem, &state, opts.rank_tolerance);
+    let ident = identifiability_with(&problem, &state, opts.rank_tolerance, opts.pose_noise);
     let mut model = fitted_model(&problem, &state, &initial);
     if offsets.len() == problem.n_joints() {
         // The range penalty's frame-1 angles: limits relative to the reference (frame 1).
@@ -848,8 +897,31 @@ pub fn solve(
             j.upper = hi[i] - offsets[i];
         }
     }
-    let mut angles = vec![vec![0.0; problem.n_joints()]];
-    angles.extend(state.angles.iter().cloned());
+    let posterior = match opts.posterior {
+        Some(var) if !stopped => Some(posterior_fit(
+            &problem,
+            &state,
+            &outcomes[0].4,
+            &initial,
+            &ident,
+            var,
+            opts,
+        )?),
+        Some(_) => Some(Err("the solve was stopped".to_string())),
+        None => None,
+    };
+    let relative = |st: &State| {
+        let mut angles = vec![vec![0.0; problem.n_joints()]];
+        angles.extend(st.angles.iter().cloned());
+        angles
+    };
+    let posterior = posterior.map(|p| {
+        p.map(|mut p| {
+            p.angles = relative(&p.state);
+            p
+        })
+    });
+    let angles = relative(&state);
     let rms = rms(&problem, &state);
     Ok(Solution {
         model,
@@ -862,10 +934,84 @@ pub fn solve(
         stopped,
         identifiability: ident,
         exact_fits,
+        posterior,
         state,
         initial,
         problem,
     })
+}
+
+/// The maximum a posteriori fit from the plain fit `state` ([`SolveOptions::posterior`]):
+/// the prior centred on the initial model as initialised (`unscaled`: base and frame-1
+/// angles), the pose noise given or estimated by `ident`. `Ok(Err(why))` where it cannot be
+/// formed (no noise estimate at the minimal number of frames, noise-free data).
+fn posterior_fit(
+    problem: &Problem,
+    state: &State,
+    unscaled: &Initial,
+    initial: &Initial,
+    ident: &Identifiability,
+    var: Variability,
+    opts: &SolveOptions,
+) -> Result<Result<PosteriorFit, String>, Error> {
+    let noise = match opts.pose_noise {
+        Some(n) => n,
+        None if ident.residual_variance > 0.0 => ident.residual_variance.sqrt(),
+        None => {
+            return Ok(Err(
+                "the pose noise cannot be estimated at the minimal number of frames (the data are fitted exactly): give it".into(),
+            ))
+        }
+    };
+    // Below this the data are exact to rounding: the prior would weigh nothing.
+    if noise <= 1e-9 {
+        return Ok(Err(format!(
+            "the data are fitted exactly (pose noise {noise:.1e} mm): the fit is its own maximum a posteriori estimate"
+        )));
+    }
+    let Some(q1) = unscaled.angles.first() else {
+        return Err(Error::Numerical(
+            "initialisation without frame-1 angles".into(),
+        ));
+    };
+    let (centre, cov) = variability_covariance(&problem.model, &unscaled.base, q1, &var)?;
+    let prior = Prior::gaussian(centre, &cov, noise)?;
+    let lm = LmOptions {
+        inner_iterations: 0,
+        ..opts.lm.clone()
+    };
+    // The posterior objective has local minima too: from the least-squares fit and from
+    // the initial model (the prior's centre), the lower kept. Measured (m = 50, 0.2 mm /
+    // 0.2°, 20 subjects): from the least-squares fit alone one subject's fit ended in
+    // another basin (direction errors 7 times the predicted σ); from the centre it did not.
+    let mut best: Option<(State, LmSummary, f64, bool)> = None;
+    for (from_initial, start) in [(false, state.clone()), (true, unscaled.state.clone())] {
+        let (st, run) = levenberg_marquardt(problem, start, Some(&prior), &lm, &mut |_| {
+            Control::Continue
+        })?;
+        let c = problem.cost(&st, Some(&prior));
+        if best.as_ref().is_none_or(|b| c < b.2) {
+            best = Some((st, run, c, from_initial));
+        }
+    }
+    let Some((map, run, _, from_initial)) = best else {
+        return Err(Error::Numerical("no posterior run".into()));
+    };
+    let identifiability =
+        crate::quality::posterior(problem, &map, opts.rank_tolerance, noise, &prior);
+    Ok(Ok(PosteriorFit {
+        model: fitted_model(problem, &map, initial),
+        cost: problem.cost(&map, None),
+        rms: rms(problem, &map),
+        state: map,
+        angles: Vec::new(),
+        identifiability,
+        pose_noise: noise,
+        noise_given: opts.pose_noise.is_some(),
+        variability: var,
+        run,
+        from_initial,
+    }))
 }
 
 /// The fitted model: the problem's topology with the solved axes, tools = marker poses of

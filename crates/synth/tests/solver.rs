@@ -49,10 +49,7 @@ fn square_root_schur_step_equals_normal_equation_step_with_penalty_and_prior() {
         1e2,
     )));
     let init = initialise(&nominal_hand(), &task, 50.0).unwrap();
-    let prior = handsynth_synth::Prior {
-        axes: init.state.axes.clone(),
-        weight: 0.1,
-    };
+    let prior = handsynth_synth::Prior::new(init.state.axes.clone(), 0.1);
     let mut one = LmOptions {
         max_iterations: 1,
         ..LmOptions::default()

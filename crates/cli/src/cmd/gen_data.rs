@@ -6,7 +6,8 @@ use anyhow::{bail, Context};
 use clap::ValueEnum;
 use handsynth_kinematics::io::{self, thesis};
 use handsynth_kinematics::{
-    generate_task, nominal_hand, random_subject, rng_for, GenOptions, SubjectOptions,
+    add_pose_noise, generate_task, nominal_hand, random_subject, rng_for, GenOptions,
+    SubjectOptions,
 };
 
 /// Output formats of `handsynth gen-data`.
@@ -86,6 +87,11 @@ pub struct Args {
     /// Start from this model (JSON or URDF) instead of the nominal hand.
     #[arg(long, value_name = "MODEL")]
     pub model: Option<PathBuf>,
+    /// Measurement noise on every nail pose: standard deviations of each translation
+    /// component (mm) and each rotation component (degrees), applied in the nail's frame
+    /// (the truth stays noise-free).
+    #[arg(long, value_delimiter = ',', value_name = "MM,DEG")]
+    pub pose_noise: Vec<f64>,
     /// Output format.
     #[arg(long, value_enum, default_value = "json")]
     pub format: Format,
@@ -130,7 +136,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         nolimits: args.nolimits,
         smooth: args.smooth,
     };
-    let task = generate_task(&model, &opts, &mut rng_for(args.seed, 0));
+    let mut task = generate_task(&model, &opts, &mut rng_for(args.seed, 0));
+    match args.pose_noise[..] {
+        [] => {}
+        [mm, deg] => add_pose_noise(&mut task, mm, deg.to_radians(), &mut rng_for(args.seed, 2))
+            .with_context(|| format!("--pose-noise {mm},{deg}"))?,
+        _ => bail!(
+            "--pose-noise: {} values given, expected MM,DEG",
+            args.pose_noise.len()
+        ),
+    }
     match args.format {
         Format::Json => io::write_task_json(&args.output, &task)?,
         Format::Thesis => {

@@ -9,6 +9,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use handsynth_kinematics::{axes_at, io, nominal_hand, Task, Truth};
 use handsynth_synth::noise::{noise_experiment, NoiseOptions, NoiseRun};
+use handsynth_synth::prior::Variability;
 use handsynth_synth::quality::{axis_errors, ParamKind};
 use handsynth_synth::{
     solve, Control, JacobianMode, LinearSolver, SolveOptions, Stage, Termination,
@@ -185,6 +186,29 @@ pub struct Args {
     /// Characteristic length weighing rotation against position errors, mm.
     #[arg(long, default_value_t = 50.0)]
     pub rot_scale: f64,
+    /// For noisy data: after the fit, fit again under a Gaussian prior of how hands vary
+    /// around the initial model (`--variability`) and write that maximum a posteriori fit,
+    /// with posterior standard deviations, instead: where the data alone leave axes far
+    /// outside the linear regime (nearly parallel flexion axes, a nearly concurrent wrist),
+    /// the prior bounds them. The noise is `--pose-noise` or estimated from the residual.
+    #[arg(long)]
+    pub posterior: bool,
+    /// The prior's variability (standard deviations): relative link length, axis tilt (deg
+    /// per component), axis offset (mm per component), and optionally the frame-1 joint
+    /// angles (deg), base rotation (deg) and base translation (mm) the initialisation
+    /// estimates. Default: the generic subjects (lengths ±15 %, tilts up to 5°,
+    /// offsets up to 2 mm) and 11.5°, 5.7°, 10 mm.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]"
+    )]
+    pub variability: Vec<f64>,
+    /// Pose noise of the data, mm per translation component (the rotation's: this / ℓ,
+    /// `--rot-scale`), for the predicted standard deviations and `--posterior`; default:
+    /// estimated from the residual (impossible at the minimal number of frames).
+    #[arg(long, value_name = "MM")]
+    pub pose_noise: Option<f64>,
     /// Ground truth model (JSON/URDF, in the data's frame, reference = frame 1) to report errors;
     /// default: the task's embedded truth, if any.
     #[arg(long)]
@@ -222,6 +246,33 @@ struct Summary {
     undetermined: Vec<handsynth_synth::quality::Undetermined>,
     axes: Vec<AxisReport>,
     frame_residuals_mm_rad: Vec<(f64, f64)>,
+    /// "least squares" or "maximum a posteriori" (`--posterior`).
+    estimate: &'static str,
+    posterior: Option<PosteriorReport>,
+    /// Why `--posterior` gave no fit (the least-squares one is written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    posterior_unavailable: Option<String>,
+}
+
+#[derive(Serialize)]
+struct PosteriorReport {
+    pose_noise_mm: f64,
+    noise_given: bool,
+    variability: Variability,
+    iterations: usize,
+    from_initial: bool,
+    least_squares_cost: f64,
+    least_squares_rms_position_mm: f64,
+}
+
+/// The fit written: the least-squares one or the maximum a posteriori one.
+struct Fit<'a> {
+    state: &'a handsynth_synth::State,
+    model: &'a handsynth_kinematics::TreeModel,
+    angles: &'a Vec<Vec<f64>>,
+    identifiability: &'a handsynth_synth::quality::Identifiability,
+    cost: f64,
+    rms: (f64, f64),
 }
 
 /// Runs the command.
@@ -304,6 +355,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some((w, r)) = plateau_arg("--prior-plateau", &a.prior_plateau)? {
         opts.prior_plateau_window = w;
         opts.prior_plateau_reduction = r;
+    }
+    if let Some(n) = a.pose_noise {
+        if !(n.is_finite() && n > 0.0) {
+            bail!("--pose-noise {n}: expected a positive number of mm");
+        }
+        opts.pose_noise = Some(n);
+    }
+    if !a.variability.is_empty() && !a.posterior {
+        bail!("--variability is the prior of --posterior: give --posterior too");
+    }
+    if a.posterior {
+        opts.posterior = Some(variability_arg(&a.variability)?);
     }
     opts.per_branch_starts = !a.whole_frame_starts;
     opts.nearest_exact = !a.first_exact;
@@ -419,12 +482,35 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }),
     };
     let names = sol.problem.model.qualified_joint_names();
-    let lines = sol.state.lines();
-    let points: Vec<_> = sol.state.axes.iter().map(|x| x.point).collect();
+    // With --posterior the maximum a posteriori fit is the one written.
+    let map = match &sol.posterior {
+        Some(Ok(p)) => Some(p),
+        _ => None,
+    };
+    let fit = match map {
+        Some(p) => Fit {
+            state: &p.state,
+            model: &p.model,
+            angles: &p.angles,
+            identifiability: &p.identifiability,
+            cost: p.cost,
+            rms: p.rms,
+        },
+        None => Fit {
+            state: &sol.state,
+            model: &sol.model,
+            angles: &sol.angles,
+            identifiability: &sol.identifiability,
+            cost: sol.cost,
+            rms: sol.rms,
+        },
+    };
+    let lines = fit.state.lines();
+    let points: Vec<_> = fit.state.axes.iter().map(|x| x.point).collect();
     let errs = truth_axes
         .as_ref()
         .map(|t| axis_errors(&names, &lines, &points, t));
-    let id = &sol.identifiability;
+    let id = fit.identifiability;
     let axes = names
         .iter()
         .enumerate()
@@ -441,9 +527,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         data: a.data.display().to_string(),
         frames: task.n_frames(),
         branches: task.branches.clone(),
-        cost: sol.cost,
-        rms_position_mm: sol.rms.0,
-        rms_rotation_rad: sol.rms.1,
+        cost: fit.cost,
+        rms_position_mm: fit.rms.0,
+        rms_rotation_rad: fit.rms.1,
         termination: last.map_or(Termination::MaxIterations, |r| r.termination),
         iterations: sol.runs.iter().map(|r| r.iterations).sum(),
         attempts: sol.attempts,
@@ -457,7 +543,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         residual_variance: id.residual_variance,
         undetermined: id.undetermined.clone(),
         axes,
-        frame_residuals_mm_rad: sol.problem.frame_residuals(&sol.state),
+        frame_residuals_mm_rad: sol.problem.frame_residuals(fit.state),
+        estimate: if map.is_some() {
+            "maximum a posteriori"
+        } else {
+            "least squares"
+        },
+        posterior: map.map(|p| PosteriorReport {
+            pose_noise_mm: p.pose_noise,
+            noise_given: p.noise_given,
+            variability: p.variability,
+            iterations: p.run.iterations,
+            from_initial: p.from_initial,
+            least_squares_cost: sol.cost,
+            least_squares_rms_position_mm: sol.rms.0,
+        }),
+        posterior_unavailable: match &sol.posterior {
+            Some(Err(why)) => Some(why.clone()),
+            _ => None,
+        },
     };
     super::write_atomic(
         &a.out.join("summary.json"),
@@ -465,16 +569,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     )?;
     super::write_atomic(
         &a.out.join("model.json"),
-        io::model_to_json(&sol.model).as_bytes(),
+        io::model_to_json(fit.model).as_bytes(),
     )?;
-    match io::urdf::model_to_urdf(&sol.model) {
+    match io::urdf::model_to_urdf(fit.model) {
         Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
     let fitted = Task {
         truth: Some(Truth {
-            model: sol.model.clone(),
-            angles: sol.angles.clone(),
+            model: fit.model.clone(),
+            angles: fit.angles.clone(),
         }),
         ..task.clone()
     };
@@ -488,7 +592,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let _ = writeln!(
         s,
         "{}: {} frames, fingers {}; cost {:.3e}, RMS nail error {:.3e} mm / {:.3e} rad; {:?} after {} iterations ({} attempt(s)) in {:.2} s{}",
-        a.data.display(), task.n_frames(), task.branches.join(","), sol.cost, sol.rms.0, sol.rms.1,
+        a.data.display(), task.n_frames(), task.branches.join(","), fit.cost, fit.rms.0, fit.rms.1,
         summary.termination, summary.iterations, sol.attempts, sol.seconds,
         if sol.stopped { " (stopped by Ctrl-C: best so far written)" } else { "" }
     );
@@ -519,6 +623,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let _ = writeln!(s, "  {} {what}", u.joint);
         }
     }
+    match (&sol.posterior, map) {
+        (_, Some(p)) => {
+            let _ = writeln!(
+                s,
+                "written: the maximum a posteriori fit under the variability prior (pose noise {:.3} mm, {}; {} iterations from the {}): RMS nail error {:.3e} mm (least squares: {:.3e} mm); the standard deviations in summary.json are posterior ones",
+                p.pose_noise,
+                if p.noise_given { "given" } else { "estimated from the residual" },
+                p.run.iterations,
+                if p.from_initial { "initial model" } else { "least-squares fit" },
+                p.rms.0,
+                sol.rms.0
+            );
+        }
+        (Some(Err(why)), None) => {
+            let _ = writeln!(
+                s,
+                "--posterior: no such fit ({why}); the least-squares fit is written"
+            );
+        }
+        _ => {}
+    }
     if let Some(e) = &errs {
         let md = e.iter().map(|x| x.direction).fold(0.0, f64::max);
         let mp = e.iter().map(|x| x.position).fold(0.0, f64::max);
@@ -529,6 +654,32 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let _ = writeln!(s, "wrote {}", a.out.display());
     super::write_output(None, &s)
+}
+
+/// `--variability LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]` (degrees for the angles).
+fn variability_arg(v: &[f64]) -> anyhow::Result<Variability> {
+    let mut out = Variability::default();
+    if v.is_empty() {
+        return Ok(out);
+    }
+    if !(v.len() == 3 || v.len() == 6) {
+        bail!(
+            "--variability: {} values given, expected 3 (LEN,TILT,OFFSET) or 6 (…,ANGLE,BASE_ROT,BASE_MM)",
+            v.len()
+        );
+    }
+    if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+        bail!("--variability: {x} is not a non-negative number");
+    }
+    out.length = v[0];
+    out.tilt = v[1].to_radians();
+    out.offset = v[2];
+    if v.len() == 6 {
+        out.angle = v[3].to_radians();
+        out.base_rotation = v[4].to_radians();
+        out.base_translation = v[5];
+    }
+    Ok(out)
 }
 
 fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {

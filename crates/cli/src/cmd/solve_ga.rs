@@ -332,10 +332,8 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     // anthropomorphism score, the seeds and the prior.
     let reference = initialise(anatomical.as_ref().unwrap_or(&topology), &task, a.rot_scale)
         .with_context(|| format!("cannot place the reference model on {}", a.data.display()))?;
-    let prior = (anatomical.is_some() && a.prior > 0.0).then(|| Prior {
-        axes: reference.state.axes.clone(),
-        weight: a.prior,
-    });
+    let prior = (anatomical.is_some() && a.prior > 0.0)
+        .then(|| Prior::new(reference.state.axes.clone(), a.prior));
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

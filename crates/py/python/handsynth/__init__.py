@@ -272,6 +272,9 @@ def solve(
     prior_plateau_reduction: float = _LM["prior_plateau_reduction"],
     per_branch_starts: bool = _LM["per_branch_starts"],
     nearest_exact: bool = _LM["nearest_exact"],
+    posterior: bool = _LM["posterior"],
+    variability: Optional[Sequence[float]] = _LM["variability"],
+    pose_noise: Optional[float] = _LM["pose_noise"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -304,6 +307,9 @@ def solve(
         prior_plateau_reduction=prior_plateau_reduction,
         per_branch_starts=per_branch_starts,
         nearest_exact=nearest_exact,
+        posterior=posterior,
+        variability=None if variability is None else list(variability),
+        pose_noise=pose_noise,
         progress=progress,
     )
 

@@ -320,6 +320,7 @@ impl GaProblem for MechanismGa<'_> {
                 let pr = Prior {
                     axes: p.axes.clone(),
                     weight: w,
+                    root: p.root.clone(),
                 };
                 let pr = (w > 0.0).then_some(&pr);
                 match levenberg_marquardt(self.problem, st.clone(), pr, &opts, &mut |_| {
