@@ -47,3 +47,33 @@ pub use problem::{Axis, Prior, Problem, State};
 pub use solve::{
     check_frames, fitted_model, is_square, solve, PosteriorFit, Solution, SolveOptions, Stage,
 };
+
+/// Shared by the unit tests.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use handsynth_kinematics::{fk_all, Task, TreeModel};
+    use rand::Rng;
+
+    /// `m` configurations of `model`, uniform in its joint ranges, and the task of the nail
+    /// poses they reach.
+    pub(crate) fn random_task(
+        model: &TreeModel,
+        m: usize,
+        rng: &mut impl Rng,
+    ) -> (Vec<Vec<f64>>, Task) {
+        let q: Vec<Vec<f64>> = (0..m)
+            .map(|_| {
+                model
+                    .joints()
+                    .map(|j| rng.random_range(j.lower..=j.upper))
+                    .collect()
+            })
+            .collect();
+        let per: Vec<Vec<_>> = q.iter().map(|x| fk_all(model, x)).collect();
+        let poses = (0..model.n_branches())
+            .map(|k| per.iter().map(|f| f[k]).collect())
+            .collect();
+        let names = model.branches.iter().map(|b| b.name.clone()).collect();
+        (q, Task::from_poses(names, poses))
+    }
+}

@@ -1836,7 +1836,7 @@ impl Problem {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use handsynth_kinematics::{fk_all, nominal_hand, Task};
+    use handsynth_kinematics::nominal_hand;
     use rand::{Rng, SeedableRng};
 
     /// A nominal-hand problem at random angles, with the relative range penalty on and a
@@ -1844,18 +1844,7 @@ mod tests {
     fn setup() -> (Problem, State) {
         let h = nominal_hand();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let q: Vec<Vec<f64>> = (0..8)
-            .map(|_| {
-                h.joints()
-                    .map(|j| rng.random_range(j.lower..=j.upper))
-                    .collect()
-            })
-            .collect();
-        let per: Vec<Vec<_>> = q.iter().map(|x| fk_all(&h, x)).collect();
-        let poses = (0..h.n_branches())
-            .map(|k| per.iter().map(|f| f[k]).collect())
-            .collect();
-        let task = Task::from_poses(h.branches.iter().map(|b| b.name.clone()).collect(), poses);
+        let (q, task) = crate::test_support::random_task(&h, 8, &mut rng);
         let mut p = Problem::new(&h, &task, 50.0).unwrap();
         let (lo, hi) = p.model.limits();
         p.set_relative_limits(Some((lo, hi, 1e2)));

@@ -319,25 +319,15 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use crate::problem::Problem;
-    use handsynth_kinematics::{fk_all, nominal_hand, Task};
+    use crate::test_support::random_task;
+    use handsynth_kinematics::{add_pose_noise, nominal_hand};
     use rand::{Rng, SeedableRng};
 
     #[test]
     fn gaussian_prior_rows_match_central_differences_and_the_variability_covariance_is_psd() {
         let h = nominal_hand();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        let q: Vec<Vec<f64>> = (0..4)
-            .map(|_| {
-                h.joints()
-                    .map(|j| rng.random_range(j.lower..=j.upper))
-                    .collect()
-            })
-            .collect();
-        let per: Vec<Vec<_>> = q.iter().map(|x| fk_all(&h, x)).collect();
-        let poses = (0..h.n_branches())
-            .map(|k| per.iter().map(|f| f[k]).collect())
-            .collect();
-        let task = Task::from_poses(h.branches.iter().map(|b| b.name.clone()).collect(), poses);
+        let (q, task) = random_task(&h, 4, &mut rng);
         let p = Problem::new(&h, &task, 50.0).unwrap();
         let (centre, cov) =
             variability_covariance(&h, &DualQuat::identity(), &q[0], &Variability::default())
@@ -389,7 +379,6 @@ mod tests {
     /// with the prior's rows `J_p`, and the prior bounds them where the data do not.
     #[test]
     fn posterior_std_devs_equal_the_dense_sandwich() {
-        use handsynth_dualquat::nalgebra::UnitQuaternion;
         let h = nominal_hand();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         let anc = anchors(&h, &vec![0.0; h.dof()]);
@@ -405,33 +394,8 @@ mod tests {
             })
             .collect();
         let subj = h.with_axes(&lines).unwrap();
-        let q: Vec<Vec<f64>> = (0..30)
-            .map(|_| {
-                subj.joints()
-                    .map(|j| rng.random_range(j.lower..=j.upper))
-                    .collect()
-            })
-            .collect();
-        let mut g = || rng.random_range(-1.0..1.0);
-        let poses = (0..subj.n_branches())
-            .map(|k| {
-                q.iter()
-                    .map(|x| {
-                        let w = Vector3::new(g(), g(), g()) * 0.003;
-                        let t = Vector3::new(g(), g(), g()) * 0.15;
-                        fk_all(&subj, x)[k]
-                            * DualQuat::from_rotation_translation(
-                                &UnitQuaternion::from_scaled_axis(w),
-                                &t,
-                            )
-                    })
-                    .collect()
-            })
-            .collect();
-        let task = Task::from_poses(
-            subj.branches.iter().map(|b| b.name.clone()).collect(),
-            poses,
-        );
+        let (q, mut task) = random_task(&subj, 30, &mut rng);
+        add_pose_noise(&mut task, 0.15, 0.003, &mut rng).unwrap();
         let p = Problem::new(&h, &task, 50.0).unwrap();
         let init = crate::init::initialise(&h, &task, 50.0).unwrap();
         let (centre, cov) = variability_covariance(

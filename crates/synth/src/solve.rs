@@ -419,7 +419,8 @@ pub struct PosteriorFit {
     /// The LM run that gave the fit.
     pub run: LmSummary,
     /// Whether that run started from the initial model (the prior's centre) rather than
-    /// from the least-squares fit (both are run; the lower posterior cost is kept).
+    /// from a least-squares fit (the returned one and the other attempts'; all are run, the
+    /// lowest posterior cost is kept).
     pub from_initial: bool,
 }
 
@@ -898,15 +899,25 @@ pub fn solve(
         }
     }
     let posterior = match opts.posterior {
-        Some(var) if !stopped => Some(posterior_fit(
-            &problem,
-            &state,
-            &outcomes[0].4,
-            &initial,
-            &ident,
-            var,
-            opts,
-        )?),
+        Some(var) if !stopped => {
+            // The other attempts' fits are starting points too (at the minimal number of
+            // frames, other exact fits of the data).
+            let others: Vec<State> = outcomes
+                .iter()
+                .map(|o| o.0.clone())
+                .filter(|s| *s != state)
+                .collect();
+            Some(posterior_fit(
+                &problem,
+                &state,
+                &others,
+                &outcomes[0].4,
+                &initial,
+                &ident,
+                var,
+                opts,
+            )?)
+        }
         Some(_) => Some(Err("the solve was stopped".to_string())),
         None => None,
     };
@@ -945,9 +956,11 @@ pub fn solve(
 /// the prior centred on the initial model as initialised (`unscaled`: base and frame-1
 /// angles), the pose noise given or estimated by `ident`. `Ok(Err(why))` where it cannot be
 /// formed (no noise estimate at the minimal number of frames, noise-free data).
+#[allow(clippy::too_many_arguments)]
 fn posterior_fit(
     problem: &Problem,
     state: &State,
+    others: &[State],
     unscaled: &Initial,
     initial: &Initial,
     ident: &Identifiability,
@@ -980,12 +993,16 @@ fn posterior_fit(
         inner_iterations: 0,
         ..opts.lm.clone()
     };
-    // The posterior objective has local minima too: from the least-squares fit and from
-    // the initial model (the prior's centre), the lower kept. Measured (m = 50, 0.2 mm /
-    // 0.2°, 20 subjects): from the least-squares fit alone one subject's fit ended in
-    // another basin (direction errors 7 times the predicted σ); from the centre it did not.
+    // The posterior objective has local minima too: from the least-squares fit, from the
+    // initial model (the prior's centre) and from the other attempts' fits, the lowest
+    // kept. Measured (0.2 mm / 0.2°, 20 subjects; BENCHMARKS.md): at m = 50, from the
+    // least-squares fit alone one subject's fit ended in another basin (direction errors 7
+    // times the predicted σ), from the centre it did not.
     let mut best: Option<(State, LmSummary, f64, bool)> = None;
-    for (from_initial, start) in [(false, state.clone()), (true, unscaled.state.clone())] {
+    let starts = std::iter::once((false, state.clone()))
+        .chain(std::iter::once((true, unscaled.state.clone())))
+        .chain(others.iter().map(|s| (false, s.clone())));
+    for (from_initial, start) in starts {
         let (st, run) = levenberg_marquardt(problem, start, Some(&prior), &lm, &mut |_| {
             Control::Continue
         })?;
