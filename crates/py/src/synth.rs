@@ -626,23 +626,10 @@ pub fn solve(
         }
         (false, None) => {}
         (true, v) => {
-            let mut var = hsy::prior::Variability::default();
-            match v.as_deref() {
-                None => {}
-                Some([l, t, off]) => {
-                    (var.length, var.tilt, var.offset) = (*l, *t, *off);
-                }
-                Some([l, t, off, a, br, bt]) => {
-                    (var.length, var.tilt, var.offset) = (*l, *t, *off);
-                    (var.angle, var.base_rotation, var.base_translation) = (*a, *br, *bt);
-                }
-                Some(x) => {
-                    return Err(Error::Value(format!(
-                        "variability: {} values, expected 3 (length, tilt_rad, offset_mm) or 6 (..., angle_rad, base_rotation_rad, base_translation_mm)",
-                        x.len()
-                    )))
-                }
-            }
+            let var = match v {
+                None => hsy::prior::Variability::default(),
+                Some(v) => hsy::prior::Variability::from_values(&v)?,
+            };
             o.posterior = Some(var);
         }
     }

@@ -407,11 +407,7 @@ impl Problem {
                 }
             }
         }
-        if let Some((p, root)) = prior
-            .filter(|p| p.weight > 0.0)
-            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
-        {
-            let (res, jac) = self.gaussian_prior_rows(st, p, root);
+        if let Some((res, jac)) = self.gaussian_rows(st, prior) {
             for (e, g) in res.iter().zip(&jac) {
                 let nz: Vec<usize> = (0..g.len()).filter(|&c| g[c] != 0.0).collect();
                 for &c in &nz {
@@ -611,11 +607,8 @@ impl Problem {
                 }
             }
         }
-        if let Some((p, root)) = prior
-            .filter(|p| p.weight > 0.0)
-            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
-        {
-            out.extend(self.gaussian_prior_rows(st, p, root).0);
+        if let Some((res, _)) = self.gaussian_rows(st, prior) {
+            out.extend(res);
         } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..self.n_joints() {
                 if self.free[i] {
@@ -1176,11 +1169,7 @@ impl Problem {
             .collect();
         let mut gj: Vec<Vec<f64>> = Vec::new();
         let mut gr: Vec<f64> = Vec::new();
-        if let Some((p, root)) = prior
-            .filter(|p| p.weight > 0.0)
-            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
-        {
-            let (res, jac) = self.gaussian_prior_rows(st, p, root);
+        if let Some((res, jac)) = self.gaussian_rows(st, prior) {
             gr.extend(res);
             gj.extend(jac);
         } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {

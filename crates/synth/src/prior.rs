@@ -49,6 +49,33 @@ pub struct Variability {
 }
 
 impl Variability {
+    /// From 3 values (`length`, `tilt` rad, `offset` mm; the rest default) or 6 (then
+    /// `angle` rad, `base_rotation` rad, `base_translation` mm), checked.
+    pub fn from_values(v: &[f64]) -> Result<Self, Error> {
+        let mut out = Variability::default();
+        match *v {
+            [length, tilt, offset] => (out.length, out.tilt, out.offset) = (length, tilt, offset),
+            [length, tilt, offset, angle, base_rotation, base_translation] => {
+                out = Variability {
+                    length,
+                    tilt,
+                    offset,
+                    angle,
+                    base_rotation,
+                    base_translation,
+                }
+            }
+            _ => {
+                return Err(Error::InvalidOptions(format!(
+                    "variability prior: {} values given, expected 3 (length, tilt, offset) or 6 (…, frame-1 angle, base rotation, base translation)",
+                    v.len()
+                )))
+            }
+        }
+        out.validate()?;
+        Ok(out)
+    }
+
     /// Checks that every standard deviation is finite and non-negative.
     pub fn validate(&self) -> Result<(), Error> {
         let all = [

@@ -690,6 +690,17 @@ impl Problem {
         (r, [rot(u), rot(v), mv(u), mv(v)])
     }
 
+    /// The rows of `prior` when it is an active Gaussian prior ([`Prior::gaussian`]); `None`
+    /// for no prior, a weight of 0 or the plain pull ([`Problem::prior_block`]).
+    pub(crate) fn gaussian_rows(
+        &self,
+        st: &State,
+        prior: Option<&Prior>,
+    ) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+        let p = prior.filter(|p| p.weight > 0.0)?;
+        Some(self.gaussian_prior_rows(st, p, p.root.as_deref()?))
+    }
+
     /// The Gaussian prior's rows `R Δ` ([`Prior::gaussian`]) and their derivatives by the
     /// free axes' parameters (per row, `n_global()` values; zero for the offsets).
     pub(crate) fn gaussian_prior_rows(
@@ -756,16 +767,8 @@ impl Problem {
                 }
             }
         }
-        if let Some((p, root)) = prior
-            .filter(|p| p.weight > 0.0)
-            .and_then(|p| p.root.as_ref().map(|r| (p, r)))
-        {
-            c += self
-                .gaussian_prior_rows(st, p, root)
-                .0
-                .iter()
-                .map(|x| x * x)
-                .sum::<f64>();
+        if let Some((res, _)) = self.gaussian_rows(st, prior) {
+            c += res.iter().map(|x| x * x).sum::<f64>();
         } else if let Some(p) = prior.filter(|p| p.weight > 0.0) {
             for i in 0..self.n_joints() {
                 if self.free[i] {

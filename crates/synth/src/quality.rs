@@ -172,7 +172,7 @@ pub fn identifiability_with(
 /// The posterior report at `st`, the maximum a posteriori estimate under the Gaussian
 /// `prior` ([`Prior::gaussian`], made for the same `pose_noise_mm`): what the data do and do
 /// not determine as in [`identifiability`] (from the data alone), and standard deviations
-/// from the posterior information `M = S + P` (`P` the prior's, per axis):
+/// from the posterior information `M = S + P` (`P` the prior's information on the axes):
 ///
 /// `Cov = σ² (M⁻¹ + Σ_c g_c g_cᵀ)`, `g_c = M⁻¹ (b_l − Σ_j W_j V_j⁻¹ b_θj)`,
 ///

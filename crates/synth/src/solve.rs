@@ -921,18 +921,7 @@ pub fn solve(
         Some(_) => Some(Err("the solve was stopped".to_string())),
         None => None,
     };
-    let relative = |st: &State| {
-        let mut angles = vec![vec![0.0; problem.n_joints()]];
-        angles.extend(st.angles.iter().cloned());
-        angles
-    };
-    let posterior = posterior.map(|p| {
-        p.map(|mut p| {
-            p.angles = relative(&p.state);
-            p
-        })
-    });
-    let angles = relative(&state);
+    let angles = relative_angles(&problem, &state);
     let rms = rms(&problem, &state);
     Ok(Solution {
         model,
@@ -1020,8 +1009,8 @@ fn posterior_fit(
         model: fitted_model(problem, &map, initial),
         cost: problem.cost(&map, None),
         rms: rms(problem, &map),
+        angles: relative_angles(problem, &map),
         state: map,
-        angles: Vec::new(),
         identifiability,
         pose_noise: noise,
         noise_given: opts.pose_noise.is_some(),
@@ -1029,6 +1018,13 @@ fn posterior_fit(
         run,
         from_initial,
     }))
+}
+
+/// Per frame (frame 1 first, zeros), the angles of `st` relative to frame 1.
+fn relative_angles(problem: &Problem, st: &State) -> Vec<Vec<f64>> {
+    let mut angles = vec![vec![0.0; problem.n_joints()]];
+    angles.extend(st.angles.iter().cloned());
+    angles
 }
 
 /// The fitted model: the problem's topology with the solved axes, tools = marker poses of

@@ -658,28 +658,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 /// `--variability LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]` (degrees for the angles).
 fn variability_arg(v: &[f64]) -> anyhow::Result<Variability> {
-    let mut out = Variability::default();
     if v.is_empty() {
-        return Ok(out);
+        return Ok(Variability::default());
     }
-    if !(v.len() == 3 || v.len() == 6) {
-        bail!(
-            "--variability: {} values given, expected 3 (LEN,TILT,OFFSET) or 6 (…,ANGLE,BASE_ROT,BASE_MM)",
-            v.len()
-        );
-    }
-    if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-        bail!("--variability: {x} is not a non-negative number");
-    }
-    out.length = v[0];
-    out.tilt = v[1].to_radians();
-    out.offset = v[2];
-    if v.len() == 6 {
-        out.angle = v[3].to_radians();
-        out.base_rotation = v[4].to_radians();
-        out.base_translation = v[5];
-    }
-    Ok(out)
+    let rad: Vec<f64> = v
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            if [1, 3, 4].contains(&i) {
+                x.to_radians()
+            } else {
+                *x
+            }
+        })
+        .collect();
+    Variability::from_values(&rad).context("--variability")
 }
 
 fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
