@@ -24,6 +24,12 @@ fn main() {
     if let Ok(s) = std::env::var("PRIOR") {
         opts.prior_schedule = s.split(',').map(|x| x.parse().unwrap()).collect();
     }
+    if std::env::var("PLAINPRIOR").is_ok() {
+        opts.prior_shape = None;
+    }
+    if let Ok(s) = std::env::var("PRIORSIGMA") {
+        opts.prior_sigma = s.parse().unwrap();
+    }
     if let Ok(s) = std::env::var("RANGEW") {
         opts.range_weight = s.parse().unwrap();
     }
@@ -145,6 +151,14 @@ fn main() {
                         e.joint, e.direction, e.position
                     );
                 }
+            }
+        }
+        if std::env::var("ALTS").is_ok() {
+            for (k, alt) in sol.alternatives.iter().enumerate() {
+                let mut other = sol.clone();
+                other.state = alt.clone();
+                let (ed, ep) = support::max_errors(&other, &task);
+                println!("  alternative {k}: dir {ed:.2e} rad pos {ep:.2e} mm");
             }
         }
         if std::env::var("FRAMES").is_ok() {

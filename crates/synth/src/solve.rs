@@ -10,7 +10,13 @@
 //!    0`: a weight of 1 is `m − 1` frames' worth of data per axis, i.e. the whole data set).
 //!    The prior keeps the first iterations, when the angles are still those of the nominal
 //!    hand, from running to a far-away exact solution; the last step has no prior, so an
-//!    exact solution of the data is exact. The runs with the prior on end at their own
+//!    exact solution of the data is exact. The pull is by default the Gaussian prior of a
+//!    model of how hands vary ([`SolveOptions::prior_shape`], [`crate::prior`]): weak
+//!    along the directions in which a subject's hand differs from the initial one (a
+//!    longer link moves every distal axis together; the initialisation's frame-1 angles and
+//!    base may be off), strong across them; `prior_shape = None` pulls every axis toward
+//!    its initial line alike, as before session 10. Measured (session 10, 20 subjects):
+//!    m = 27 recoveries 12 → 17 of 20, m = 50 20 / 20 either way. The runs with the prior on end at their own
 //!    plateau (`prior_plateau_window`/`prior_plateau_reduction`, default as the others':
 //!    less than 0.1 % in 10 iterations; 1 % in 3 is faster, see the measurement at
 //!    [`SolveOptions::prior_plateau_window`]).
@@ -58,10 +64,13 @@
 //! 9. At the minimal number of frames (square design equations, many exact solutions) the
 //!    attempts of step 8 all run even after an exact fit, and the exact fit nearest the
 //!    initial model is returned (`nearest_exact`; [`Solution::exact_fits`] says how many
-//!    distinct ones were found).
+//!    distinct ones were found): with the shaped prior the nearest by its Mahalanobis
+//!    distance (the most probable hand under the variability model), with the plain one by
+//!    `√Σ (ℓ θ)² + d²` over the axes.
 
 use std::time::Instant;
 
+use handsynth_dualquat::nalgebra::DMatrix;
 use handsynth_kinematics::{Task, TreeModel};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -91,6 +100,21 @@ pub struct SolveOptions {
     pub rot_scale: f64,
     /// Prior weights, one LM run each.
     pub prior_schedule: Vec<f64>,
+    /// The shape of the prior runs' pull toward the initial model: the Gaussian prior of
+    /// this variability model ([`crate::prior`]: how a subject's link lengths, axis tilts
+    /// and offsets differ from the initial model's, and how far the initialisation's
+    /// frame-1 angles and base transform may be off), at weight `w` of `prior_schedule` as
+    /// if the nail poses had noise `prior_sigma · √w` mm. The pull is then weak along the
+    /// directions in which hands differ (a longer finger moves all its distal axes
+    /// together) and strong across them. `None`: the plain pull, every axis toward its
+    /// initial line by its direction (× ℓ) and position differences, all alike.
+    /// Measured (session 10, the `recovery` example, 20 subjects): m = 27 17 / 20 instead of
+    /// 12 / 20; m = 50 20 / 20 as before (BENCHMARKS.md).
+    #[serde(default = "default_prior_shape")]
+    pub prior_shape: Option<Variability>,
+    /// See `prior_shape`: the pose noise (mm) that the shaped prior at weight 1 stands for.
+    #[serde(default = "default_prior_sigma")]
+    pub prior_sigma: f64,
     /// Stages before the joint solve; empty: all at once.
     pub stages: Vec<Stage>,
     /// Extra runs from perturbed angles when the fit is poor.
@@ -159,7 +183,8 @@ pub struct SolveOptions {
     /// When the design equations are square ([`is_square`]: the minimal number of frames
     /// of Table 5.2 when it divides evenly, e.g. 27 for the hand, 45 for index+middle; they
     /// then have many isolated exact solutions), run every attempt even after an exact fit and return
-    /// the exact fit nearest the initial model (the anatomical choice among them);
+    /// the exact fit nearest the initial model (the anatomical choice among them; with
+    /// `prior_shape` by its Mahalanobis distance);
     /// [`Solution::exact_fits`] counts the distinct ones found. Elsewhere (more frames than
     /// the minimum) the first exact fit ends the solve as before. Measured (session 6, m =
     /// 27): of five data sets whose solve returned an exact fit of another hand, the
@@ -189,6 +214,14 @@ fn default_prior_plateau_window() -> usize {
 
 fn default_prior_plateau_reduction() -> f64 {
     PLATEAU_REDUCTION
+}
+
+fn default_prior_shape() -> Option<Variability> {
+    Some(Variability::default())
+}
+
+fn default_prior_sigma() -> f64 {
+    1.0
 }
 
 fn default_prior_tolerance() -> f64 {
@@ -241,6 +274,8 @@ impl Default for SolveOptions {
             },
             rot_scale: 50.0,
             prior_schedule: vec![1.0, 1e-1, 1e-2, 1e-3, 1e-4, 0.0],
+            prior_shape: default_prior_shape(),
+            prior_sigma: default_prior_sigma(),
             stages: Vec::new(),
             restarts: 0,
             restart_scales: default_restart_scales(),
@@ -275,6 +310,15 @@ impl SolveOptions {
         }
         if let Some(v) = &self.posterior {
             v.validate()?;
+        }
+        if let Some(v) = &self.prior_shape {
+            v.validate()?;
+        }
+        if !(self.prior_sigma.is_finite() && self.prior_sigma > 0.0) {
+            return Err(Error::InvalidOptions(format!(
+                "the shaped prior's sigma must be a positive number of mm, got {}",
+                self.prior_sigma
+            )));
         }
         if !(self.rot_scale > 0.0 && self.rot_scale.is_finite()) {
             return Err(Error::InvalidOptions(format!(
@@ -391,6 +435,9 @@ pub struct Solution {
     /// means the data admit several hands ([`SolveOptions::nearest_exact`]); then the one
     /// nearest the initial model is returned.
     pub exact_fits: usize,
+    /// The other distinct exact fits (`exact_fits − 1` of them where the returned fit is
+    /// exact), in the order found: other hands that fit the data just as well.
+    pub alternatives: Vec<State>,
     /// The maximum a posteriori fit ([`SolveOptions::posterior`]), or why there is none.
     pub posterior: Option<Result<PosteriorFit, String>>,
 }
@@ -500,11 +547,63 @@ pub fn check_frames(problem: &Problem) -> Result<(), Error> {
     }
 }
 
+/// The prior runs' pull toward the initial model ([`SolveOptions::prior_shape`]).
+enum PriorPath {
+    /// Every axis toward its initial line, all alike.
+    Plain(Vec<crate::Axis>),
+    /// The variability model's Gaussian prior: centre and covariance.
+    Shaped(Vec<crate::Axis>, DMatrix<f64>),
+}
+
+impl PriorPath {
+    /// The pull for the initialisation `initial` of `model` (the problem's topology, at the
+    /// attempt's scale).
+    fn new(model: &TreeModel, initial: &Initial, opts: &SolveOptions) -> Result<Self, Error> {
+        let Some(var) = &opts.prior_shape else {
+            return Ok(Self::Plain(initial.state.axes.clone()));
+        };
+        let q1 = initial
+            .angles
+            .first()
+            .ok_or_else(|| Error::Numerical("initialisation without frame-1 angles".into()))?;
+        let (centre, cov) = variability_covariance(model, &initial.base, q1, var)?;
+        Ok(Self::Shaped(centre, cov))
+    }
+
+    /// The prior at schedule weight `w` (at 0 a prior that weighs nothing).
+    fn at(&self, w: f64, sigma: f64) -> Result<Prior, Error> {
+        Ok(match self {
+            Self::Plain(axes) => Prior::new(axes.clone(), w),
+            Self::Shaped(centre, _) if w <= 0.0 => Prior::new(centre.clone(), 0.0),
+            Self::Shaped(centre, cov) => Prior::gaussian(centre.clone(), cov, sigma * w.sqrt())?,
+        })
+    }
+
+    /// How far the axes of `st` are from the initial model, for the choice among exact fits
+    /// ([`SolveOptions::nearest_exact`]): the plain pull's `√Σ (ℓ θ)² + d²`, the shaped
+    /// one's Mahalanobis distance (the subject's most probable one under the prior).
+    fn distance(&self, problem: &Problem, st: &State) -> Result<f64, Error> {
+        Ok(match self {
+            Self::Plain(axes) => {
+                let reference: Vec<_> = axes.iter().map(crate::Axis::line).collect();
+                let near: Vec<_> = axes.iter().map(|a| a.point).collect();
+                axis_distance(problem, st, &reference, &near)
+            }
+            Self::Shaped(centre, cov) => {
+                let prior = Prior::gaussian(centre.clone(), cov, 1.0)?;
+                problem
+                    .gaussian_rows(st, Some(&prior))
+                    .map_or(0.0, |(r, _)| r.iter().map(|x| x * x).sum::<f64>().sqrt())
+            }
+        })
+    }
+}
+
 /// Runs one attempt (stages, then the whole tree) from `st`.
 fn attempt(
     problem: &mut Problem,
     st: State,
-    prior_axes: &[crate::Axis],
+    pull: &PriorPath,
     opts: &SolveOptions,
     observer: &mut dyn FnMut(usize, &Iteration) -> Control,
 ) -> Result<(State, Vec<LmSummary>, bool), Error> {
@@ -545,7 +644,7 @@ fn attempt(
             opts.prior_schedule.clone()
         };
         for &w in &schedule {
-            let prior = Prior::new(prior_axes.to_vec(), w);
+            let prior = pull.at(w, opts.prior_sigma)?;
             let rn = run_no;
             // Inner iterations only while the prior holds the axes: without it they hurt
             // the final convergence (measured: from the truth perturbed by 0.003 rad /
@@ -809,6 +908,8 @@ pub fn solve(
     let mut attempts = 0;
     let mut stopped = false;
     let scales = std::iter::once(1.0).chain(opts.restart_scales.iter().copied());
+    // Each scale's pull; the first (the initial model as given) also picks among exact fits.
+    let mut pulls: Vec<PriorPath> = Vec::new();
     'scales: for scale in scales {
         // The initial model at this scale (1: as given; a real hand's lengths differ from
         // the nominal one's by about ±15 %).
@@ -820,7 +921,15 @@ pub fn solve(
             &scaled_init
         };
         let initial = initialise(init_s, task, opts.rot_scale)?;
-        let prior_axes = initial.state.axes.clone();
+        let scaled_model;
+        let model_s = if scale == 1.0 {
+            &problem.model
+        } else {
+            scaled_model = problem.model.scaled(scale);
+            &scaled_model
+        };
+        pulls.push(PriorPath::new(model_s, &initial, opts)?);
+        let pull = &pulls[pulls.len() - 1];
         for a in 0..=opts.restarts {
             let st0 = if a == 0 {
                 initial.state.clone()
@@ -842,7 +951,7 @@ pub fn solve(
                     iteration: it,
                 })
             };
-            let (st, runs, stop) = attempt(&mut problem, st0, &prior_axes, opts, &mut obs)?;
+            let (st, runs, stop) = attempt(&mut problem, st0, pull, opts, &mut obs)?;
             let (st, runs, stop) = if stop {
                 (st, runs, true)
             } else {
@@ -870,20 +979,28 @@ pub fn solve(
         }
     }
     let exact_fits = distinct.len();
-    let nearest = outcomes
-        .first()
-        .filter(|_| square && !stopped)
-        .and_then(|o0| {
-            let reference = o0.4.state.lines();
-            let near: Vec<_> = o0.4.state.axes.iter().map(|a| a.point).collect();
-            exact.iter().copied().min_by(|a, b| {
-                axis_distance(&problem, &a.0, &reference, &near)
-                    .total_cmp(&axis_distance(&problem, &b.0, &reference, &near))
-            })
-        });
+    let nearest = match pulls.first() {
+        Some(pull) if square && !stopped => {
+            let mut best: Option<(f64, _)> = None;
+            for o in &exact {
+                let d = pull.distance(&problem, &o.0)?;
+                if best.as_ref().is_none_or(|b| d < b.0) {
+                    best = Some((d, *o));
+                }
+            }
+            best.map(|b| b.1)
+        }
+        _ => None,
+    };
     let Some((state, runs, cost, _, initial)) = nearest.or(lowest_cost(&outcomes)).cloned() else {
         return Err(Error::Numerical("no attempt was made".into()));
     };
+    let alternatives: Vec<State> = distinct
+        .iter()
+        .filter(|d| !same_fit(&problem, d, &state))
+        .map(|d| (*d).clone())
+        .collect();
+
     // Identifiability is about what the data determine: without the range penalty (and
     // its offsets).
     let offsets = state.offsets.clone();
@@ -934,6 +1051,7 @@ pub fn solve(
         stopped,
         identifiability: ident,
         exact_fits,
+        alternatives,
         posterior,
         state,
         initial,

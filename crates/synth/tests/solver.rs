@@ -312,6 +312,17 @@ fn square_data_run_every_attempt_and_count_their_exact_fits() {
         assert_eq!(handsynth_synth::is_square(&sol.problem), square, "m = {m}");
         assert!(sol.rms.0 <= opts.accept_rms, "m = {m}: {:?}", sol.rms);
         assert!(sol.exact_fits >= 1, "m = {m}");
+        // The other distinct exact fits are handed back, none the same as the returned one.
+        assert_eq!(sol.alternatives.len(), sol.exact_fits - 1, "m = {m}");
+        for alt in &sol.alternatives {
+            let fr = sol.problem.frame_residuals(alt);
+            let rms = (fr.iter().map(|f| f.0 * f.0).sum::<f64>() / fr.len() as f64).sqrt();
+            assert!(
+                rms <= opts.accept_rms,
+                "m = {m}: an alternative at {rms:e} mm"
+            );
+            assert_ne!(alt, &sol.state, "m = {m}");
+        }
         if !square {
             // The first exact fit ends the solve: a second attempt only when the first
             // (the same run alone, without further scales) did not fit exactly.
