@@ -312,10 +312,13 @@ fn solve_posterior_writes_the_map_fit_and_refuses_bad_options() {
         s(&exact),
         "-o",
         s(&out),
+        "--plain-prior",
         "--variability",
         "0.1,2,1",
     ]);
     assert!(e.contains("give --posterior too"), "{e}");
+    let e = fails(&["solve", s(&exact), "-o", s(&out), "--prior-sigma=-1"]);
+    assert!(e.contains("--prior-sigma"), "{e}");
     let e = fails(&[
         "solve",
         s(&exact),

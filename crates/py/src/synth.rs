@@ -85,6 +85,8 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
     d.set_item("per_branch_starts", o.per_branch_starts)?;
     d.set_item("nearest_exact", o.nearest_exact)?;
+    d.set_item("plain_prior", o.prior_shape.is_none())?;
+    d.set_item("prior_sigma", o.prior_sigma)?;
     d.set_item("posterior", o.posterior.is_some())?;
     // None: the default variability (see solve's docs).
     d.set_item("variability", None::<Vec<f64>>)?;
@@ -457,12 +459,22 @@ fn progress_dict<'py>(
 ///     At the minimal number of frames (square design equations), run every attempt even
 ///     after an exact fit and return the exact fit nearest the initial model
 ///     (``Solution.exact_fits`` counts the distinct ones); False: the first exact fit.
+/// plain_prior : bool
+///     The prior runs pull every axis toward its initial line alike, instead of by the
+///     Gaussian prior of ``variability`` (how a subject's hand differs from ``model``); at
+///     the minimal number of frames the exact fit nearest in plain axis distance is then
+///     returned. Default False.
+/// prior_sigma : float
+///     The pose noise (mm) the variability prior stands for at weight 1 of
+///     ``prior_schedule`` (at weight w: prior_sigma·√w); unused with ``plain_prior``.
+///     Default 1.
 /// posterior : bool
 ///     After the fit, also the maximum a posteriori fit under a Gaussian prior of how hands
 ///     vary around ``model`` (:attr:`Solution.posterior`): for noisy data, where the data
 ///     alone leave the weakest axes far outside the linear regime.
 /// variability : sequence of float
-///     The prior's standard deviations: relative link length, axis tilt (rad per
+///     How hands vary around ``model``: the shape of the prior runs' pull and the prior of
+///     ``posterior=True``, as standard deviations: relative link length, axis tilt (rad per
 ///     component), axis offset (mm per component), optionally followed by the frame-1
 ///     joint angles (rad), base rotation (rad) and base translation (mm) that the
 ///     initialisation estimates. Default: the generic subjects (lengths ±15 %, tilts up to
@@ -491,7 +503,8 @@ fn progress_dict<'py>(
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
     plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
     prior_plateau_reduction = None, per_branch_starts = None, nearest_exact = None,
-    posterior = None, variability = None, pose_noise = None, progress = None
+    plain_prior = None, prior_sigma = None, posterior = None, variability = None,
+    pose_noise = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -525,6 +538,8 @@ pub fn solve(
     prior_plateau_reduction: Option<f64>,
     per_branch_starts: Option<bool>,
     nearest_exact: Option<bool>,
+    plain_prior: Option<bool>,
+    prior_sigma: Option<f64>,
     posterior: Option<bool>,
     variability: Option<Vec<f64>>,
     pose_noise: Option<f64>,
@@ -618,20 +633,23 @@ pub fn solve(
     if let Some(v) = pose_noise {
         o.pose_noise = Some(v);
     }
-    match (posterior.unwrap_or(false), variability) {
-        (false, Some(_)) => {
-            return Err(Error::Value(
-                "variability is the prior of posterior=True: pass posterior=True too".into(),
-            ))
-        }
-        (false, None) => {}
-        (true, v) => {
-            let var = match v {
-                None => hsy::prior::Variability::default(),
-                Some(v) => hsy::prior::Variability::from_values(&v)?,
-            };
-            o.posterior = Some(var);
-        }
+    let plain = plain_prior.unwrap_or(false);
+    let posterior = posterior.unwrap_or(false);
+    if plain && variability.is_some() && !posterior {
+        return Err(Error::Value(
+            "variability shapes the prior runs (off with plain_prior=True) and posterior=True's prior: pass posterior=True too, or leave out plain_prior".into(),
+        ));
+    }
+    let var = match variability {
+        None => hsy::prior::Variability::default(),
+        Some(v) => hsy::prior::Variability::from_values(&v)?,
+    };
+    o.prior_shape = (!plain).then_some(var);
+    if let Some(v) = prior_sigma {
+        o.prior_sigma = v;
+    }
+    if posterior {
+        o.posterior = Some(var);
     }
     o.validate()?;
     let task = &task.0;

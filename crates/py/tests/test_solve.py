@@ -148,6 +148,7 @@ def test_options_are_checked(synthetic):
         hs.solve(task, hand, prior_plateau_reduction=1.0)
     d = hs.solve_defaults()
     assert d["per_branch_starts"] is True and d["nearest_exact"] is True
+    assert d["plain_prior"] is False and d["prior_sigma"] == 1.0
     assert (d["prior_plateau_window"], d["prior_plateau_reduction"]) == (10, 1e-3)
     with pytest.raises(TypeError):
         hs.solve(task, hand, 1e-3)  # options are keyword-only
@@ -176,10 +177,11 @@ def test_dims_reproduce_table_5_2():
 
 def test_range_penalty_and_inner_iterations_change_the_solve(synthetic):
     """The three options reach the library: switching the range penalty and the inner
-    iterations off gives another path; inner iterations can only lower the starting cost."""
+    iterations off gives another path; inner iterations can only lower the starting cost
+    (of the same attempt: no attempts from a scaled hand, whose lowest-cost one is kept)."""
     _, _, task = synthetic
     hand = hs.nominal_hand()
-    kw = dict(max_iterations=3, prior_schedule=[1e-2, 0.0])
+    kw = dict(max_iterations=3, prior_schedule=[1e-2, 0.0], restart_scales=[])
     default = hs.solve(task, hand, **kw)
     plain = hs.solve(task, hand, range_weight=0.0, inner_iterations=0, **kw)
     inner = hs.solve(task, hand, range_weight=0.0, inner_iterations=10, **kw)
@@ -221,7 +223,9 @@ def test_posterior_fit_and_its_options(synthetic):
     given = hs.solve(task, hs.nominal_hand(), posterior=True, pose_noise=0.3, **short)
     assert given.posterior["noise_given"] and given.posterior["pose_noise"] == 0.3
     with pytest.raises(ValueError, match="posterior=True"):
-        hs.solve(task, hs.nominal_hand(), variability=[0.1, 0.03, 1.0], **short)
+        hs.solve(task, hs.nominal_hand(), plain_prior=True, variability=[0.1, 0.03, 1.0], **short)
+    with pytest.raises(hs.HandsynthError, match="sigma"):
+        hs.solve(task, hs.nominal_hand(), prior_sigma=0.0, **short)
     with pytest.raises(ValueError, match="expected 3"):
         hs.solve(task, hs.nominal_hand(), posterior=True, variability=[0.1, 0.03], **short)
     with pytest.raises(ValueError, match="pose noise"):

@@ -25,7 +25,9 @@ displacements (design equations, thesis eq. 4.29) by a structured Levenberg-Marq
 per-frame joint angles are eliminated by a Schur complement and the reduced system for the axes \
 is solved with faer. Default strategy: inverse-kinematics initialisation (base transform, marker \
 mountings, angles of every frame), then LM runs with a prior toward the initial model relaxed \
-step by step (weights 1, 0.1, 0.01, 0.001, 0.0001, 0; --prior), inner iterations that \
+step by step (weights 1, 0.1, 0.01, 0.001, 0.0001, 0; --prior), shaped by a model of how hands \
+vary (--variability: the pull is weak where hands differ, as when a finger is longer, strong \
+across; --plain-prior: every axis alike), inner iterations that \
 re-optimise every frame's angles after each step (--inner), a joint-range penalty on the \
 absolute angles the relative ones imply (--range-weight), then, while the fit is not exact \
 (RMS above 1e-12 mm), basin hopping: every frame's angles re-solved with the axes held from \
@@ -40,13 +42,14 @@ and keep each finger's best (--whole-frame-starts: every joint from the same poi
 the same again from the initial model scaled by 0.92, 1.08, 0.85 and 1.15 in turn, the lowest \
 cost kept (--restart-scales; noisy data never fit exactly, so there they always run). At the \
 minimal number of frames (square design equations, many exact solutions) every attempt runs and \
-the exact fit nearest the initial model is returned, with the number of distinct exact fits \
+the exact fit nearest the initial model (the most probable under the variability model) is returned, with the number of distinct exact fits \
 found (--first-exact: stop at the first).\n\n\
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
 OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
-<finger>FK.txt), summary.json, convergence.csv and convergence.png. Parameters the data does not \
+<finger>FK.txt), summary.json, convergence.csv and convergence.png (and, where several distinct \
+hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
 determine are reported as such, never as measured. Ctrl-C stops and keeps the best so far.",
     after_help = "EXAMPLES:\n    \
 handsynth gen-data --subject -o task.json && handsynth solve task.json -o fit\n    \
@@ -105,6 +108,16 @@ pub struct Args {
     /// (comma list; default 1,0.1,0.01,0.001,0.0001,0).
     #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
     pub prior: Vec<f64>,
+    /// The prior runs pull every axis toward its initial line alike, instead of by the
+    /// Gaussian prior of `--variability` (how a subject's hand differs from the initial
+    /// model); at the minimal number of frames the exact fit nearest in plain axis distance
+    /// is then returned.
+    #[arg(long)]
+    pub plain_prior: bool,
+    /// The pose noise (mm) that the variability prior stands for at weight 1 of `--prior`
+    /// (at weight w: MM·√w; default 1).
+    #[arg(long, value_name = "MM")]
+    pub prior_sigma: Option<f64>,
     /// Inner iterations: after every LM step each frame's angles are re-optimised with the
     /// axes held, by up to this many damped Gauss-Newton steps (0: off; default 10).
     #[arg(long)]
@@ -193,7 +206,8 @@ pub struct Args {
     /// the prior bounds them. The noise is `--pose-noise` or estimated from the residual.
     #[arg(long)]
     pub posterior: bool,
-    /// The prior's variability (standard deviations): relative link length, axis tilt (deg
+    /// How hands vary around the initial model, the shape of the prior runs' pull and the
+    /// prior of `--posterior` (standard deviations): relative link length, axis tilt (deg
     /// per component), axis offset (mm per component), and optionally the frame-1 joint
     /// angles (deg), base rotation (deg) and base translation (mm) the initialisation
     /// estimates. Default: the issue's generic subjects (lengths ±15 %, tilts up to 5°,
@@ -246,6 +260,11 @@ struct Summary {
     undetermined: Vec<handsynth_synth::quality::Undetermined>,
     axes: Vec<AxisReport>,
     frame_residuals_mm_rad: Vec<(f64, f64)>,
+    /// The variability model that shaped the prior runs; null: the plain pull
+    /// (`--plain-prior`).
+    prior_variability: Option<Variability>,
+    /// The other distinct exact fits (square data), written as `alternative_K.json`.
+    alternatives: Vec<String>,
     /// "least squares" or "maximum a posteriori" (`--posterior`).
     estimate: &'static str,
     posterior: Option<PosteriorReport>,
@@ -362,11 +381,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         opts.pose_noise = Some(n);
     }
-    if !a.variability.is_empty() && !a.posterior {
-        bail!("--variability is the prior of --posterior: give --posterior too");
+    if a.plain_prior && !a.variability.is_empty() && !a.posterior {
+        bail!("--variability shapes the prior runs (off with --plain-prior) and --posterior's prior: give --posterior too, or leave out --plain-prior");
+    }
+    if a.plain_prior && a.prior_sigma.is_some() {
+        bail!("--prior-sigma is the variability prior's: it has no use with --plain-prior");
+    }
+    let var = variability_arg(&a.variability)?;
+    opts.prior_shape = (!a.plain_prior).then_some(var);
+    if let Some(x) = a.prior_sigma {
+        if !(x.is_finite() && x > 0.0) {
+            bail!("--prior-sigma {x}: expected a positive number of mm");
+        }
+        opts.prior_sigma = x;
     }
     if a.posterior {
-        opts.posterior = Some(variability_arg(&a.variability)?);
+        opts.posterior = Some(var);
     }
     opts.per_branch_starts = !a.whole_frame_starts;
     opts.nearest_exact = !a.first_exact;
@@ -523,7 +553,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         })
         .collect();
     let last = sol.runs.last();
+    let alternatives: Vec<String> = (1..=sol.alternatives.len())
+        .map(|k| format!("alternative_{k}.json"))
+        .collect();
     let summary = Summary {
+        prior_variability: opts.prior_shape,
+        alternatives: alternatives.clone(),
         data: a.data.display().to_string(),
         frames: task.n_frames(),
         branches: task.branches.clone(),
@@ -575,6 +610,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
+    // A previous run's alternatives in the same folder would read as this run's.
+    if let Ok(entries) = std::fs::read_dir(&a.out) {
+        for e in entries.flatten() {
+            let n = e.file_name().to_string_lossy().into_owned();
+            if n.starts_with("alternative_") && n.ends_with(".json") {
+                std::fs::remove_file(e.path())
+                    .with_context(|| format!("cannot remove the stale {}", e.path().display()))?;
+            }
+        }
+    }
+    for (name, alt) in alternatives.iter().zip(&sol.alternatives) {
+        let m = handsynth_synth::fitted_model(&sol.problem, alt, &sol.initial);
+        super::write_atomic(&a.out.join(name), io::model_to_json(&m).as_bytes())?;
+    }
     let fitted = Task {
         truth: Some(Truth {
             model: fit.model.clone(),
@@ -599,8 +648,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if sol.exact_fits > 1 {
         let _ = writeln!(
             s,
-            "the data admit at least {} distinct hands that fit them exactly (the minimal number of frames: the design equations are square); returned the one nearest the initial model (--first-exact: the first one found)",
-            sol.exact_fits
+            "the data admit at least {} distinct hands that fit them exactly (the minimal number of frames: the design equations are square); returned the one nearest the initial model{} (--first-exact: the first one found); the others: alternative_K.json",
+            sol.exact_fits,
+            if opts.prior_shape.is_some() {
+                ", the most probable under the variability model"
+            } else {
+                " in axis distance (--plain-prior)"
+            }
         );
     }
     if id.undetermined.is_empty() {
