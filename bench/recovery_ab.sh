@@ -5,6 +5,9 @@
 # the same load on a shared machine; one subject after another. Prints per subject both
 # versions' attempts and seconds and their ratio, then each version's count and median.
 # Usage: bench/recovery_ab.sh [M=50] [SUBJECTS=20] [BASE=1eb7ca8]
+# Env: FROM (first subject, default 0); BASE_ENV / NEW_ENV: space-separated VAR=VALUE settings
+# of the `recovery` example for each side (e.g. BASE_ENV=PLAINPRIOR=1 with BASE_BIN and
+# NEW_BIN the same binary: one version, two option sets).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 M=${1:-50}; N=${2:-20}; BASE=${3:-1eb7ca8}
@@ -21,9 +24,12 @@ if [ -n "${NEW_BIN:-}" ]; then cp "$NEW_BIN" "$W/new"; else
   cp "$CARGO_TARGET_DIR/release/examples/recovery" "$W/new"
 fi
 field() { sed -E "s/.*recovered ([a-z]+).* attempts ([0-9]+).*time ([0-9.]+) s.*/\\$1/" "$2"; }
-for s in $(seq 0 $((N - 1))); do
-  FIRST=$s RAYON_NUM_THREADS=1 taskset -c 0 "$W/old" "$M" 1 | grep '^subject' > "$W/o$s" &
-  FIRST=$s RAYON_NUM_THREADS=1 taskset -c 1 "$W/new" "$M" 1 | grep '^subject' > "$W/n$s" &
+FROM=${FROM:-0}
+read -r -a base_env <<< "${BASE_ENV:-}"
+read -r -a new_env <<< "${NEW_ENV:-}"
+for s in $(seq "$FROM" $((FROM + N - 1))); do
+  env "${base_env[@]}" FIRST=$s RAYON_NUM_THREADS=1 taskset -c 0 "$W/old" "$M" 1 | grep '^subject' > "$W/o$s" &
+  env "${new_env[@]}" FIRST=$s RAYON_NUM_THREADS=1 taskset -c 1 "$W/new" "$M" 1 | grep '^subject' > "$W/n$s" &
   wait
   printf 'subject %2d: base %-5s %s attempt(s) %8.3f s | new %-5s %s attempt(s) %8.3f s | base/new %.2f\n' "$s" \
     "$(field 1 "$W/o$s")" "$(field 2 "$W/o$s")" "$(field 3 "$W/o$s")" \
@@ -31,10 +37,10 @@ for s in $(seq 0 $((N - 1))); do
     "$(echo "$(field 3 "$W/o$s") / $(field 3 "$W/n$s")" | bc -l)"
 done
 for v in o n; do
-  python3 - "$W" "$v" "$N" <<'EOF'
+  python3 - "$W" "$v" "$N" "$FROM" <<'EOF'
 import re, statistics, sys
-w, v, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
-rows = [open(f"{w}/{v}{s}").read() for s in range(n)]
+w, v, n, first = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+rows = [open(f"{w}/{v}{s}").read() for s in range(first, first + n)]
 t = [float(re.search(r"time ([0-9.]+) s", r).group(1)) for r in rows]
 ok = sum("recovered true" in r for r in rows)
 print(f"{'base' if v == 'o' else 'new '}: recovered {ok} / {n}, median {statistics.median(t):.3f} s, total {sum(t):.1f} s")
