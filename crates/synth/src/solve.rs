@@ -15,8 +15,8 @@
 //!    along the directions in which a subject's hand differs from the initial one (a
 //!    longer link moves every distal axis together; the initialisation's frame-1 angles and
 //!    base may be off), strong across them; `prior_shape = None` pulls every axis toward
-//!    its initial line alike, as before session 10. Measured (session 10, 20 subjects):
-//!    m = 27 recoveries 12 → 17 of 20, m = 50 20 / 20 either way. The runs with the prior on end at their own
+//!    its initial line alike, as before session 10. Measured (session 10): m = 27
+//!    recoveries 12 → 17 of 20 (29 → 34 of 40 over two sets), m = 50 40 / 40 either way. The runs with the prior on end at their own
 //!    plateau (`prior_plateau_window`/`prior_plateau_reduction`, default as the others':
 //!    less than 0.1 % in 10 iterations; 1 % in 3 is faster, see the measurement at
 //!    [`SolveOptions::prior_plateau_window`]).
@@ -108,8 +108,9 @@ pub struct SolveOptions {
     /// directions in which hands differ (a longer finger moves all its distal axes
     /// together) and strong across them. `None`: the plain pull, every axis toward its
     /// initial line by its direction (× ℓ) and position differences, all alike.
-    /// Measured (session 10, the `recovery` example, 20 subjects): m = 27 17 / 20 instead of
-    /// 12 / 20; m = 50 20 / 20 as before (BENCHMARKS.md).
+    /// Measured (session 10, the `recovery` example side by side, BENCHMARKS.md): m = 27
+    /// 17 / 20 instead of 12 / 20 on the subjects, 34 / 40 instead of 29 / 40 over
+    /// two sets; m = 50 40 / 40 either way, 35 of them in the first attempt instead of 27.
     #[serde(default = "default_prior_shape")]
     pub prior_shape: Option<Variability>,
     /// See `prior_shape`: the pose noise (mm) that the shaped prior at weight 1 stands for.
