@@ -339,6 +339,19 @@ impl Prior {
             root: Some(std::sync::Arc::new(linv * pose_noise_mm)),
         })
     }
+
+    /// The same prior for pose noise `factor` times this one's: a Gaussian prior's rows
+    /// scaled by `factor` (without factorising its covariance again); a plain pull is
+    /// returned as it is.
+    pub fn scaled(&self, factor: f64) -> Prior {
+        Prior {
+            root: self
+                .root
+                .as_ref()
+                .map(|r| std::sync::Arc::new(r.as_ref() * factor)),
+            ..self.clone()
+        }
+    }
 }
 
 #[cfg(test)]

@@ -70,7 +70,6 @@
 
 use std::time::Instant;
 
-use handsynth_dualquat::nalgebra::DMatrix;
 use handsynth_kinematics::{Task, TreeModel};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -548,55 +547,63 @@ pub fn check_frames(problem: &Problem) -> Result<(), Error> {
     }
 }
 
+/// The variability model's Gaussian prior around the initialisation `initial` of `model`
+/// ([`variability_covariance`] at its base and frame-1 angles), for a pose noise of 1 mm
+/// ([`Prior::scaled`] gives any other).
+fn variability_prior(
+    model: &TreeModel,
+    initial: &Initial,
+    var: &Variability,
+) -> Result<Prior, Error> {
+    let q1 = initial
+        .angles
+        .first()
+        .ok_or_else(|| Error::Numerical("initialisation without frame-1 angles".into()))?;
+    let (centre, cov) = variability_covariance(model, &initial.base, q1, var)?;
+    Prior::gaussian(centre, &cov, 1.0)
+}
+
 /// The prior runs' pull toward the initial model ([`SolveOptions::prior_shape`]).
 enum PriorPath {
     /// Every axis toward its initial line, all alike.
     Plain(Vec<crate::Axis>),
-    /// The variability model's Gaussian prior: centre and covariance.
-    Shaped(Vec<crate::Axis>, DMatrix<f64>),
+    /// The variability model's Gaussian prior for a pose noise of 1 mm ([`variability_prior`]).
+    Shaped(Prior),
 }
 
 impl PriorPath {
     /// The pull for the initialisation `initial` of `model` (the problem's topology, at the
     /// attempt's scale).
     fn new(model: &TreeModel, initial: &Initial, opts: &SolveOptions) -> Result<Self, Error> {
-        let Some(var) = &opts.prior_shape else {
-            return Ok(Self::Plain(initial.state.axes.clone()));
-        };
-        let q1 = initial
-            .angles
-            .first()
-            .ok_or_else(|| Error::Numerical("initialisation without frame-1 angles".into()))?;
-        let (centre, cov) = variability_covariance(model, &initial.base, q1, var)?;
-        Ok(Self::Shaped(centre, cov))
+        Ok(match &opts.prior_shape {
+            None => Self::Plain(initial.state.axes.clone()),
+            Some(var) => Self::Shaped(variability_prior(model, initial, var)?),
+        })
     }
 
     /// The prior at schedule weight `w` (at 0 a prior that weighs nothing).
-    fn at(&self, w: f64, sigma: f64) -> Result<Prior, Error> {
-        Ok(match self {
+    fn at(&self, w: f64, sigma: f64) -> Prior {
+        match self {
             Self::Plain(axes) => Prior::new(axes.clone(), w),
-            Self::Shaped(centre, _) if w <= 0.0 => Prior::new(centre.clone(), 0.0),
-            Self::Shaped(centre, cov) => Prior::gaussian(centre.clone(), cov, sigma * w.sqrt())?,
-        })
+            Self::Shaped(unit) if w <= 0.0 => Prior::new(unit.axes.clone(), 0.0),
+            Self::Shaped(unit) => unit.scaled(sigma * w.sqrt()),
+        }
     }
 
     /// How far the axes of `st` are from the initial model, for the choice among exact fits
     /// ([`SolveOptions::nearest_exact`]): the plain pull's `√Σ (ℓ θ)² + d²`, the shaped
     /// one's Mahalanobis distance (the subject's most probable one under the prior).
-    fn distance(&self, problem: &Problem, st: &State) -> Result<f64, Error> {
-        Ok(match self {
+    fn distance(&self, problem: &Problem, st: &State) -> f64 {
+        match self {
             Self::Plain(axes) => {
                 let reference: Vec<_> = axes.iter().map(crate::Axis::line).collect();
                 let near: Vec<_> = axes.iter().map(|a| a.point).collect();
                 axis_distance(problem, st, &reference, &near)
             }
-            Self::Shaped(centre, cov) => {
-                let prior = Prior::gaussian(centre.clone(), cov, 1.0)?;
-                problem
-                    .gaussian_rows(st, Some(&prior))
-                    .map_or(0.0, |(r, _)| r.iter().map(|x| x * x).sum::<f64>().sqrt())
-            }
-        })
+            Self::Shaped(unit) => problem
+                .gaussian_rows(st, Some(unit))
+                .map_or(0.0, |(r, _)| r.iter().map(|x| x * x).sum::<f64>().sqrt()),
+        }
     }
 }
 
@@ -645,7 +652,7 @@ fn attempt(
             opts.prior_schedule.clone()
         };
         for &w in &schedule {
-            let prior = pull.at(w, opts.prior_sigma)?;
+            let prior = pull.at(w, opts.prior_sigma);
             let rn = run_no;
             // Inner iterations only while the prior holds the axes: without it they hurt
             // the final convergence (measured: from the truth perturbed by 0.003 rad /
@@ -984,7 +991,7 @@ pub fn solve(
         Some(pull) if square && !stopped => {
             let mut best: Option<(f64, _)> = None;
             for o in &exact {
-                let d = pull.distance(&problem, &o.0)?;
+                let d = pull.distance(&problem, &o.0);
                 if best.as_ref().is_none_or(|b| d < b.0) {
                     best = Some((d, *o));
                 }
@@ -1090,13 +1097,7 @@ fn posterior_fit(
             "the data are fitted exactly (pose noise {noise:.1e} mm): the fit is its own maximum a posteriori estimate"
         )));
     }
-    let Some(q1) = unscaled.angles.first() else {
-        return Err(Error::Numerical(
-            "initialisation without frame-1 angles".into(),
-        ));
-    };
-    let (centre, cov) = variability_covariance(&problem.model, &unscaled.base, q1, &var)?;
-    let prior = Prior::gaussian(centre, &cov, noise)?;
+    let prior = variability_prior(&problem.model, unscaled, &var)?.scaled(noise);
     let lm = LmOptions {
         inner_iterations: 0,
         ..opts.lm.clone()
