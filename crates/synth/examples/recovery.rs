@@ -69,6 +69,9 @@ fn main() {
         opts.prior_plateau_window = v[0].parse().unwrap();
         opts.prior_plateau_reduction = v[1].parse().unwrap();
     }
+    if std::env::var("SHAPEDONLY").is_ok() {
+        opts.square_plain_pull = false;
+    }
     if std::env::var("FIRSTEXACT").is_ok() {
         opts.nearest_exact = false;
     }

@@ -66,7 +66,10 @@
 //!    initial model is returned (`nearest_exact`; [`Solution::exact_fits`] says how many
 //!    distinct ones were found): with the shaped prior the nearest by its Mahalanobis
 //!    distance (the most probable hand under the variability model), with the plain one by
-//!    `√Σ (ℓ θ)² + d²` over the axes.
+//!    `√Σ (ℓ θ)² + d²` over the axes. With the shaped prior every attempt there also runs a
+//!    second time with the plain pull (`square_plain_pull`, its random draws those of a
+//!    plain-pull solve alone), and the choice is among the exact fits of both: the two
+//!    pulls relax toward different exact fits, and each finds subjects the other misses.
 
 use std::time::Instant;
 
@@ -191,6 +194,16 @@ pub struct SolveOptions {
     /// subject was the nearer of the two to the initial model in four.
     #[serde(default = "default_true")]
     pub nearest_exact: bool,
+    /// At square data with the shaped pull (`nearest_exact` and `prior_shape` set), run
+    /// every attempt a second time with the plain pull, pooling their exact fits for the
+    /// choice (by the shaped prior's Mahalanobis distance). The two pulls relax toward
+    /// different exact fits, and at the minimal number of frames each finds subjects the
+    /// other misses: measured (session 10, `recovery` example, m = 27) the shaped pull lost
+    /// subjects 1, 13, 16 of set A, 22, 27 of B and 37 of C, the plain pull 0, 2, 8, 12, 14,
+    /// 15, 16, 17 of A, 22 of B and 30, 38 of C. Twice the attempts (the time of a square
+    /// solve about doubles); elsewhere nothing changes.
+    #[serde(default = "default_true")]
+    pub square_plain_pull: bool,
     /// After the fit, also the maximum a posteriori fit under the Gaussian prior of this
     /// variability model around the initial model ([`crate::prior`]), with its posterior
     /// standard deviations ([`Solution::posterior`]): for noisy data, where the data alone
@@ -293,6 +306,7 @@ impl Default for SolveOptions {
             prior_plateau_window: default_prior_plateau_window(),
             prior_plateau_reduction: default_prior_plateau_reduction(),
             nearest_exact: true,
+            square_plain_pull: true,
             posterior: None,
             pose_noise: None,
         }
@@ -574,8 +588,12 @@ enum PriorPath {
 impl PriorPath {
     /// The pull for the initialisation `initial` of `model` (the problem's topology, at the
     /// attempt's scale).
-    fn new(model: &TreeModel, initial: &Initial, opts: &SolveOptions) -> Result<Self, Error> {
-        Ok(match &opts.prior_shape {
+    fn new(
+        model: &TreeModel,
+        initial: &Initial,
+        shape: Option<&Variability>,
+    ) -> Result<Self, Error> {
+        Ok(match shape {
             None => Self::Plain(initial.state.axes.clone()),
             Some(var) => Self::Shaped(variability_prior(model, initial, var)?),
         })
@@ -915,10 +933,33 @@ pub fn solve(
     let square = opts.nearest_exact && is_square(&problem);
     let mut attempts = 0;
     let mut stopped = false;
-    let scales = std::iter::once(1.0).chain(opts.restart_scales.iter().copied());
-    // Each scale's pull; the first (the initial model as given) also picks among exact fits.
+    let scales: Vec<f64> = std::iter::once(1.0)
+        .chain(opts.restart_scales.iter().copied())
+        .collect();
+    // The pulls of the attempts: the one asked for, and at square data the plain one too
+    // (`square_plain_pull`).
+    let mut shapes = vec![opts.prior_shape.as_ref()];
+    if square && opts.square_plain_pull && opts.prior_shape.is_some() {
+        shapes.push(None);
+    }
+    let passes: Vec<(bool, Option<&Variability>, f64)> = shapes
+        .iter()
+        .flat_map(|sh| {
+            scales
+                .iter()
+                .enumerate()
+                .map(move |(k, &sc)| (k == 0, *sh, sc))
+        })
+        .collect();
+    // Each attempt's pull; the first (the initial model as given, the pull asked for) also
+    // picks among exact fits.
     let mut pulls: Vec<PriorPath> = Vec::new();
-    'scales: for scale in scales {
+    'scales: for (first_of_pull, shape, scale) in passes {
+        if first_of_pull {
+            // Each pull's attempts draw the same random numbers as a solve with that pull
+            // alone: the second pull's attempts are those of a plain-pull solve.
+            rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+        }
         // The initial model at this scale (1: as given; a real hand's lengths differ from
         // the nominal one's by about ±15 %).
         let scaled_init;
@@ -936,7 +977,7 @@ pub fn solve(
             scaled_model = problem.model.scaled(scale);
             &scaled_model
         };
-        pulls.push(PriorPath::new(model_s, &initial, opts)?);
+        pulls.push(PriorPath::new(model_s, &initial, shape)?);
         let pull = &pulls[pulls.len() - 1];
         for a in 0..=opts.restarts {
             let st0 = if a == 0 {

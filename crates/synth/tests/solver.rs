@@ -294,8 +294,9 @@ fn predicted_std_devs_equal_the_dense_sandwich_with_shared_first_pose_noise() {
 
 /// Square design equations (index+middle at Table 5.2's minimum of 45 frames) have many
 /// exact solutions: every attempt runs even after an exact fit, the distinct exact fits are
-/// counted and the one nearest the initial model is returned. With one frame more the system
-/// is over-determined and the first exact fit ends the solve.
+/// counted and the one nearest the initial model is returned; the attempts run with both
+/// pulls. With one frame more the system is over-determined and the first exact fit ends the
+/// solve.
 #[test]
 fn square_data_run_every_attempt_and_count_their_exact_fits() {
     let subj = support::subject(1003, 5f64.to_radians(), 2.0)
@@ -346,7 +347,38 @@ fn square_data_run_every_attempt_and_count_their_exact_fits() {
             assert_eq!(sol.exact_fits, 1, "m = {m}");
             continue;
         }
-        assert_eq!(sol.attempts, 2, "every attempt runs on square data");
+        // Every attempt runs on square data, once per pull (shaped, then plain).
+        assert_eq!(
+            sol.attempts, 4,
+            "every attempt runs on square data, with both pulls"
+        );
+        // Each pull's attempts are those of a solve with that pull alone: the exact fits
+        // pooled are at least those of either.
+        for (what, o) in [
+            (
+                "shaped pull only",
+                SolveOptions {
+                    square_plain_pull: false,
+                    ..opts.clone()
+                },
+            ),
+            (
+                "plain pull",
+                SolveOptions {
+                    prior_shape: None,
+                    ..opts.clone()
+                },
+            ),
+        ] {
+            let alone = solve(&task, &nominal_hand(), &o, &mut |_| Control::Continue).unwrap();
+            assert_eq!(alone.attempts, 2, "{what}");
+            assert!(
+                sol.exact_fits >= alone.exact_fits,
+                "{what}: {} exact fits alone, {} pooled",
+                alone.exact_fits,
+                sol.exact_fits
+            );
+        }
         let first = solve(
             &task,
             &nominal_hand(),
