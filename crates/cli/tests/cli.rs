@@ -298,11 +298,20 @@ fn solve_posterior_writes_the_map_fit_and_refuses_bad_options() {
         assert!(sd > 0.0 && sd < 50.0, "{a}");
     }
     assert!(msg.contains("maximum a posteriori"), "{msg}");
-    // Exact data: the fit is its own estimate, and the summary says why.
+    // Exact data: the fit is its own estimate, and the summary says why. An earlier run's
+    // alternative exact fit in the same folder is removed (50 frames are not square: none
+    // of this run's).
     let out = dir.path().join("o2");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    std::fs::write(out.join("alternative_3.json"), "{}").expect("stale file");
     ok(&[&["solve", s(&exact), "-o", s(&out)][..], &quick[..]].concat());
     let v = summary(&out);
     assert_eq!(v["estimate"], "least squares");
+    assert!(
+        !out.join("alternative_3.json").exists(),
+        "stale alternative kept"
+    );
+    assert_eq!(v["alternatives"], serde_json::json!([]), "{v}");
     let why = v["posterior_unavailable"].as_str().expect("reason");
     assert!(why.contains("fitted exactly"), "{why}");
     // Bad options.

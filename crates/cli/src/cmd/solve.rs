@@ -43,7 +43,8 @@ the same again from the initial model scaled by 0.92, 1.08, 0.85 and 1.15 in tur
 cost kept (--restart-scales; noisy data never fit exactly, so there they always run). At the \
 minimal number of frames (square design equations, many exact solutions) every attempt runs and \
 the exact fit nearest the initial model (the most probable under the variability model) is returned, with the number of distinct exact fits \
-found (--first-exact: stop at the first).\n\n\
+found (--first-exact: stop at the first); there every attempt also runs a second time with the plain pull \
+(--shaped-pull-only: not).\n\n\
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
@@ -162,6 +163,10 @@ pub struct Args {
     /// attempt and returning the exact fit nearest the initial model.
     #[arg(long)]
     pub first_exact: bool,
+    /// At the minimal number of frames, run the attempts with the shaped pull only, not a
+    /// second time with the plain pull (about half the time, fewer subjects recovered).
+    #[arg(long)]
+    pub shaped_pull_only: bool,
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -400,6 +405,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     opts.per_branch_starts = !a.whole_frame_starts;
     opts.nearest_exact = !a.first_exact;
+    opts.square_plain_pull = !a.shaped_pull_only;
     opts.seed = a.seed;
     opts.validate()?;
     opts.lm.jacobian = match a.jacobian.as_str() {
