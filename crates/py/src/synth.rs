@@ -85,6 +85,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
     d.set_item("per_branch_starts", o.per_branch_starts)?;
     d.set_item("nearest_exact", o.nearest_exact)?;
+    d.set_item("square_plain_pull", o.square_plain_pull)?;
     d.set_item("plain_prior", o.prior_shape.is_none())?;
     d.set_item("prior_sigma", o.prior_sigma)?;
     d.set_item("posterior", o.posterior.is_some())?;
@@ -198,6 +199,19 @@ impl PySolution {
     #[getter]
     fn exact_fits(&self) -> usize {
         self.sol.exact_fits
+    }
+
+    /// The other distinct exact fits (square data: the minimal number of frames), as fitted
+    /// models in the same frame and configuration as :attr:`model`, in the order the
+    /// attempts found them; empty when there is one exact fit or none. The CLI writes them as
+    /// ``alternative_K.json``.
+    #[getter]
+    fn alternatives(&self) -> Vec<PyTreeModel> {
+        self.sol
+            .alternatives
+            .iter()
+            .map(|alt| PyTreeModel(hsy::fitted_model(&self.sol.problem, alt, &self.sol.initial)))
+            .collect()
     }
 
     /// True when the solve was stopped early (by the progress callback or by
@@ -459,6 +473,10 @@ fn progress_dict<'py>(
 ///     At the minimal number of frames (square design equations), run every attempt even
 ///     after an exact fit and return the exact fit nearest the initial model
 ///     (``Solution.exact_fits`` counts the distinct ones); False: the first exact fit.
+/// square_plain_pull : bool
+///     There (and with the shaped pull, the default), run every attempt a second time with
+///     the plain pull and choose among all their exact fits (each pull finds subjects the
+///     other misses; about twice the time). Default True.
 /// plain_prior : bool
 ///     The prior runs pull every axis toward its initial line alike, instead of by the
 ///     Gaussian prior of ``variability`` (how a subject's hand differs from ``model``); at
@@ -503,7 +521,7 @@ fn progress_dict<'py>(
     range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
     plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
     prior_plateau_reduction = None, per_branch_starts = None, nearest_exact = None,
-    plain_prior = None, prior_sigma = None, posterior = None, variability = None,
+    square_plain_pull = None, plain_prior = None, prior_sigma = None, posterior = None, variability = None,
     pose_noise = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
@@ -538,6 +556,7 @@ pub fn solve(
     prior_plateau_reduction: Option<f64>,
     per_branch_starts: Option<bool>,
     nearest_exact: Option<bool>,
+    square_plain_pull: Option<bool>,
     plain_prior: Option<bool>,
     prior_sigma: Option<f64>,
     posterior: Option<bool>,
@@ -629,6 +648,9 @@ pub fn solve(
     }
     if let Some(v) = nearest_exact {
         o.nearest_exact = v;
+    }
+    if let Some(v) = square_plain_pull {
+        o.square_plain_pull = v;
     }
     if let Some(v) = pose_noise {
         o.pose_noise = Some(v);

@@ -69,6 +69,8 @@ def test_solve_recovers_a_generic_subject(synthetic):
     assert sol.rms_position < 1e-6, sol
     # 30 frames are more than the minimal 27: not square, the first exact fit ends the solve
     assert sol.exact_fits == (1 if sol.rms_position <= 1e-12 else 0), sol
+    # the other exact fits: none off the minimal number of frames
+    assert sol.alternatives == []
     names, dirs, poss = sol.axis_errors(hs.axes_at(truth, q[0]))
     assert dirs.max() < 1e-6 and poss.max() < 1e-5, sol
 
@@ -148,6 +150,7 @@ def test_options_are_checked(synthetic):
         hs.solve(task, hand, prior_plateau_reduction=1.0)
     d = hs.solve_defaults()
     assert d["per_branch_starts"] is True and d["nearest_exact"] is True
+    assert d["square_plain_pull"] is True
     assert d["plain_prior"] is False and d["prior_sigma"] == 1.0
     assert (d["prior_plateau_window"], d["prior_plateau_reduction"]) == (10, 1e-3)
     with pytest.raises(TypeError):
