@@ -304,9 +304,25 @@ fn solve_posterior_writes_the_map_fit_and_refuses_bad_options() {
     let out = dir.path().join("o2");
     std::fs::create_dir_all(&out).expect("mkdir");
     std::fs::write(out.join("alternative_3.json"), "{}").expect("stale file");
-    ok(&[&["solve", s(&exact), "-o", s(&out)][..], &quick[..]].concat());
+    let msg = ok(&[&["solve", s(&exact), "-o", s(&out)][..], &quick[..]].concat());
     let v = summary(&out);
     assert_eq!(v["estimate"], "least squares");
+    // The errors against the embedded truth, and the same with the task given as --truth
+    // (its truth at its first frame, not at the model's reference configuration).
+    let against = |m: &str| -> String {
+        m.lines()
+            .find(|l| l.starts_with("against the truth"))
+            .unwrap_or_else(|| panic!("no error line in {m}"))
+            .to_string()
+    };
+    let embedded = against(&msg);
+    let o2t = dir.path().join("o2t");
+    let msg_t = ok(&[
+        &["solve", s(&exact), "-o", s(&o2t), "--truth", s(&exact)][..],
+        &quick[..],
+    ]
+    .concat());
+    assert_eq!(against(&msg_t), embedded);
     assert!(
         !out.join("alternative_3.json").exists(),
         "stale alternative kept"

@@ -67,3 +67,67 @@ pub fn select_fingers(
         ..task
     })
 }
+
+/// The truth's axes at frame 1's configuration for the fingers `branches`, to report errors
+/// against: from `--truth FILE` when given (a model JSON or URDF in the data's frame whose
+/// reference configuration is frame 1's, or a task JSON whose truth is taken at that task's
+/// first frame, i.e. the same data's), else from `data_truth` (DATA's embedded truth, before
+/// any `-f` selection) at its first frame; `None` when there is none.
+pub fn truth_axes(
+    truth: Option<&Path>,
+    branches: &[String],
+    data_truth: Option<&handsynth_kinematics::Truth>,
+) -> anyhow::Result<Option<Vec<handsynth_dualquat::Line>>> {
+    use handsynth_kinematics::io;
+    let names: Vec<&str> = branches.iter().map(String::as_str).collect();
+    let at_frame1 = |t: &handsynth_kinematics::Truth| -> anyhow::Result<Vec<_>> {
+        let m = t.model.select_branches(&names)?;
+        let all = t.model.qualified_joint_names();
+        let q: Vec<f64> = m
+            .qualified_joint_names()
+            .iter()
+            .map(|n| {
+                all.iter()
+                    .position(|x| x == n)
+                    .map_or(0.0, |i| t.angles[0][i])
+            })
+            .collect();
+        Ok(handsynth_kinematics::axes_at(&m, &q))
+    };
+    match truth {
+        Some(p) if is_task_file(p) => {
+            let t = io::read_task(p).with_context(|| format!("invalid truth {}", p.display()))?;
+            let tr = t
+                .truth
+                .as_ref()
+                .with_context(|| format!("truth {}: this task has no truth model", p.display()))?;
+            Ok(Some(at_frame1(tr).with_context(|| {
+                format!("truth {} lacks fingers of DATA", p.display())
+            })?))
+        }
+        Some(p) => {
+            let m = io::read_model(p).with_context(|| format!("invalid truth {}", p.display()))?;
+            let m = m
+                .select_branches(&names)
+                .with_context(|| format!("truth {} lacks fingers of DATA", p.display()))?;
+            Ok(Some(m.axes()))
+        }
+        None => Ok(data_truth.and_then(|t| at_frame1(t).ok())),
+    }
+}
+
+/// Whether `path` is a `handsynth.task/1` JSON document.
+fn is_task_file(path: &Path) -> bool {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+    {
+        return false;
+    }
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| {
+            v.get("schema").and_then(|x| x.as_str()) == Some(handsynth_kinematics::TASK_SCHEMA)
+        })
+}

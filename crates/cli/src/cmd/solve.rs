@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use handsynth_kinematics::{axes_at, io, nominal_hand, Task, Truth};
+use handsynth_kinematics::{io, nominal_hand, Task, Truth};
 use handsynth_synth::noise::{noise_experiment, NoiseOptions, NoiseRun};
 use handsynth_synth::prior::Variability;
 use handsynth_synth::quality::{axis_errors, ParamKind};
@@ -228,8 +228,9 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM")]
     pub pose_noise: Option<f64>,
-    /// Ground truth model (JSON/URDF, in the data's frame, reference = frame 1) to report errors;
-    /// default: the task's embedded truth, if any.
+    /// Ground truth to report errors against: a model (JSON/URDF, in the data's frame, its
+    /// reference configuration = frame 1), or a task JSON with a truth (its truth at that
+    /// task's first frame: the same data's); default: DATA's embedded truth, if any.
     #[arg(long)]
     pub truth: Option<PathBuf>,
 }
@@ -309,6 +310,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let mut task = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
+    let data_truth = task.truth.clone();
     task = super::select_fingers(task, &a.finger)?;
     let init = match &a.init {
         Some(p) => io::read_model(p).with_context(|| format!("invalid model {}", p.display()))?,
@@ -488,35 +490,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create folder {}", a.out.display()))?;
-    // Truth for errors.
-    let truth_axes = match &a.truth {
-        Some(p) => {
-            let m = io::read_model(p).with_context(|| format!("invalid truth {}", p.display()))?;
-            let m = m
-                .select_branches(&task.branches.iter().map(String::as_str).collect::<Vec<_>>())
-                .with_context(|| format!("truth {} lacks fingers of DATA", p.display()))?;
-            Some(m.axes())
-        }
-        None => task.truth.as_ref().and_then(|t| {
-            let m = t
-                .model
-                .select_branches(&task.branches.iter().map(String::as_str).collect::<Vec<_>>())
-                .ok()?;
-            let q: Vec<f64> = {
-                let names = t.model.qualified_joint_names();
-                let sub = m.qualified_joint_names();
-                sub.iter()
-                    .map(|n| {
-                        names
-                            .iter()
-                            .position(|x| x == n)
-                            .map_or(0.0, |i| t.angles[0][i])
-                    })
-                    .collect()
-            };
-            Some(axes_at(&m, &q))
-        }),
-    };
+    // Truth for errors (the task's own before any -f selection).
+    let truth_axes = super::truth_axes(a.truth.as_deref(), &task.branches, data_truth.as_ref())?;
     let names = sol.problem.model.qualified_joint_names();
     // With --posterior the maximum a posteriori fit is the one written.
     let map = match &sol.posterior {
@@ -781,6 +756,13 @@ fn run_noise(
     noise: &NoiseOptions,
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
+    if task.truth.is_none() && !a.finger.is_empty() {
+        bail!(
+            "{}: the noise experiments (--noise-rot/--noise-trans/--noise-angle) start from the \
+truth of the whole task, which -f does not carry over: run them without -f",
+            a.data.display()
+        );
+    }
     if task.truth.is_none() {
         bail!(
             "{}: the noise experiments (--noise-rot/--noise-trans/--noise-angle) start from the \

@@ -228,39 +228,6 @@ struct Summary {
     solutions: Vec<SolutionReport>,
 }
 
-/// Truth axes at frame 1's configuration (from --truth or the task's embedded truth).
-fn truth_axes(
-    a: &Args,
-    task: &Task,
-    original: &Task,
-) -> anyhow::Result<Option<Vec<handsynth_dualquat::Line>>> {
-    let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
-    if let Some(p) = &a.truth {
-        let m = io::read_model(p).with_context(|| format!("invalid truth {}", p.display()))?;
-        let m = m
-            .select_branches(&names)
-            .with_context(|| format!("truth {} lacks fingers of DATA", p.display()))?;
-        return Ok(Some(m.axes()));
-    }
-    let Some(t) = &original.truth else {
-        return Ok(None);
-    };
-    let Ok(m) = t.model.select_branches(&names) else {
-        return Ok(None);
-    };
-    let all = t.model.qualified_joint_names();
-    let q: Vec<f64> = m
-        .qualified_joint_names()
-        .iter()
-        .map(|n| {
-            all.iter()
-                .position(|x| x == n)
-                .map_or(0.0, |i| t.angles[0][i])
-        })
-        .collect();
-    Ok(Some(handsynth_kinematics::axes_at(&m, &q)))
-}
-
 /// Runs `handsynth solve -S ga` on the process's command line (`argv[1] == "solve"`).
 pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
     let a = match Args::try_parse_from(argv) {
@@ -487,7 +454,7 @@ fn write_outputs(
         eprintln!("warning: no fitness.png: {e}");
     }
     // Distinct solutions, best first.
-    let truth = truth_axes(a, task, original)?;
+    let truth = super::truth_axes(a.truth.as_deref(), &task.branches, original.truth.as_ref())?;
     let names = problem.model.qualified_joint_names();
     let nominal_lines = reference.state.lines();
     let nominal_points: Vec<_> = reference.state.axes.iter().map(|x| x.point).collect();
