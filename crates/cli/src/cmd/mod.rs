@@ -95,8 +95,9 @@ pub fn truth_axes(
         Ok(handsynth_kinematics::axes_at(&m, &q))
     };
     match truth {
-        Some(p) if is_task_file(p) => {
-            let t = io::read_task(p).with_context(|| format!("invalid truth {}", p.display()))?;
+        Some(p) if let Some(text) = task_text(p) => {
+            let t = io::task_from_json(&text, p)
+                .with_context(|| format!("invalid truth {}", p.display()))?;
             let tr = t
                 .truth
                 .as_ref()
@@ -116,18 +117,18 @@ pub fn truth_axes(
     }
 }
 
-/// Whether `path` is a `handsynth.task/1` JSON document.
-fn is_task_file(path: &Path) -> bool {
+/// The text of `path` when it is a `handsynth.task/1` JSON document (read once, parsed by
+/// the caller); `None` for a URDF, a model JSON or an unreadable file (`io::read_model` then
+/// says what is wrong).
+fn task_text(path: &Path) -> Option<String> {
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
     {
-        return false;
+        return None;
     }
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| {
-            v.get("schema").and_then(|x| x.as_str()) == Some(handsynth_kinematics::TASK_SCHEMA)
-        })
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    (v.get("schema").and_then(|x| x.as_str()) == Some(handsynth_kinematics::TASK_SCHEMA))
+        .then_some(text)
 }
