@@ -312,6 +312,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
     let data_truth = task.truth.clone();
     task = super::select_fingers(task, &a.finger)?;
+    // Truth for errors (the task's own before any -f selection), read before the solve so
+    // that a bad --truth file fails at once.
+    let truth_axes = super::truth_axes(a.truth.as_deref(), &task.branches, data_truth.as_ref())?;
     let init = match &a.init {
         Some(p) => io::read_model(p).with_context(|| format!("invalid model {}", p.display()))?,
         None => nominal_hand(),
@@ -490,8 +493,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create folder {}", a.out.display()))?;
-    // Truth for errors (the task's own before any -f selection).
-    let truth_axes = super::truth_axes(a.truth.as_deref(), &task.branches, data_truth.as_ref())?;
     let names = sol.problem.model.qualified_joint_names();
     // With --posterior the maximum a posteriori fit is the one written.
     let map = match &sol.posterior {
