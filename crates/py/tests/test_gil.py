@@ -7,11 +7,14 @@ import time
 import handsynth as hs
 
 BIN = 0.01  # s
+WINDOW = 0.5  # s: the call is repeated until it has run this long (a fast machine, a short call)
+MAX_CALLS = 20
 
 
 def python_activity_during(call):
-    """Runs `call()` while a second thread executes Python bytecode in a loop; returns the
-    call's duration and the fraction of its 10 ms intervals in which that thread ran.
+    """Runs `call()` (repeated until WINDOW seconds have passed, at most MAX_CALLS times) while
+    a second thread executes Python bytecode in a loop; returns the calls' total duration and
+    the fraction of its 10 ms intervals in which that thread ran.
 
     A call that held the GIL throughout would leave the thread at most a switch interval
     (5 ms) at its start and end, i.e. a fraction near 0; one that releases it leaves the
@@ -28,7 +31,10 @@ def python_activity_during(call):
     t.start()
     time.sleep(0.02)
     t0 = time.perf_counter()
-    call()
+    calls = 0
+    while calls < MAX_CALLS and (calls == 0 or time.perf_counter() - t0 < WINDOW):
+        call()
+        calls += 1
     t1 = time.perf_counter()
     done.set()
     t.join()
