@@ -24,7 +24,7 @@
 //! strategy and `SolveOptions::posterior` (must-show 2 as a user runs it). `PRIOR_NOISE=given`:
 //! the simulated noise level instead of the estimate (needed at m = 27).
 //! `PRIOR_CENTRE=oracle`: the prior centred on the nominal hand at the true frame-1 angles.
-//! `PER_JOINT=1`: per-joint RMS of the errors and σ.
+//! `PER_JOINT=1`: per-joint RMS of the errors and σ. `FIRST=k`: start at subject k (split runs).
 #![allow(clippy::unwrap_used)] // examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]
 mod support;
@@ -86,7 +86,13 @@ fn main() {
     let mut failed = 0;
     let mut per_joint: Vec<[f64; 7]> = Vec::new();
     let mut joint_names: Vec<String> = Vec::new();
-    for s in 0..n {
+    // `FIRST=k`: subjects k .. k + SUBJECTS (to split a set over processes; each subject's
+    // line carries its sums of squares, so split runs combine exactly).
+    let first: u64 = std::env::var("FIRST")
+        .ok()
+        .map(|v| v.parse().expect("FIRST: a subject index"))
+        .unwrap_or(0);
+    for s in first..first + n {
         let subj = support::subject(1000 + s, 5f64.to_radians(), 2.0);
         let q = support::angles(&subj, m, 2000 + s);
         let mut task = support::task(&subj, &q);
@@ -252,7 +258,7 @@ fn main() {
                 }
             }
             line += &format!(
-                "; σ {} {:.3} mm: RMS dir err/sd {:.2}, pos err/sd {:.2}",
+                "; σ {} {:.3} mm: RMS dir err/sd {:.2}, pos err/sd {:.2} (sums of squares: dir err {a:.6e}, sd {b:.6e}, pos err {c:.6e}, sd {d:.6e})",
                 ["estimated", "given", "posterior"][src],
                 id.residual_variance.sqrt(),
                 (a / b).sqrt(),
