@@ -257,6 +257,43 @@ fn solve_refuses_bad_restart_scales_and_plateau() {
         e.contains("prior runs' plateau reduction must be in [0, 1)"),
         "{e}"
     );
+    let e = fails(&["solve", s(&t), "-o", s(&out), "--lambda-decrease", "1"]);
+    assert!(
+        e.contains("damping decrease factor must be in (0, 1), got 1"),
+        "{e}"
+    );
+    // Not a number: a usage error (clap's exit code 2) naming the flag and the value.
+    let o = hs(&["solve", s(&t), "-o", s(&out), "--lambda-decrease", "fast"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--lambda-decrease") && e.contains("fast"), "{e}");
+    // A valid value reaches the solver: summary.json records the options it ran with.
+    ok(&[
+        "solve",
+        s(&t),
+        "-o",
+        s(&out),
+        "-I",
+        "2",
+        "--restart-scales",
+        "none",
+        "--angle-starts",
+        "0",
+        "--axis-hops",
+        "0",
+        "--lambda-decrease",
+        "0.25",
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(
+        v["options"]["lm"]["lambda_decrease"], 0.25,
+        "{}",
+        v["options"]
+    );
+    assert_eq!(v["options"]["lm"]["max_iterations"], 2);
+    assert_eq!(v["options"]["axis_hops"], 0);
 }
 
 /// `--posterior` on noisy data writes the maximum a posteriori fit with posterior standard

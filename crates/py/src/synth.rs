@@ -57,6 +57,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("jacobian", JACOBIAN.name(o.lm.jacobian))?;
     d.set_item("linear", LINEAR.name(o.lm.linear))?;
     d.set_item("initial_lambda", o.lm.initial_lambda)?;
+    d.set_item("lambda_decrease", o.lm.lambda_decrease)?;
     d.set_item("cost_floor", o.lm.cost_floor)?;
     d.set_item("inner_iterations", o.lm.inner_iterations)?;
     d.set_item("rot_scale", o.rot_scale)?;
@@ -411,6 +412,12 @@ fn progress_dict<'py>(
 ///     Eliminate the per-frame angles (Schur complement) or solve the whole system.
 /// initial_lambda : float
 ///     Initial LM damping, relative to the diagonal.
+/// lambda_decrease : float
+///     Smallest factor by which an accepted step lowers the damping (Nielsen's rule
+///     ``λ ← λ · max(lambda_decrease, 1 − (2ρ − 1)³)``), in (0, 1); default 1/3. Measured
+///     (BENCHMARKS.md): 0.1 with ``prior_schedule=[1, 0.01, 1e-4, 0]`` is faster at 50
+///     frames (total time 1.55x lower over 20 subjects, all recovered) but recovers fewer
+///     subjects near the minimal number of frames.
 /// cost_floor : float
 ///     Stop when the cost ``½ Σ r²`` falls below this.
 /// inner_iterations : int
@@ -514,7 +521,8 @@ fn progress_dict<'py>(
 #[pyfunction]
 #[pyo3(signature = (
     task, model, *, tolerance = None, max_iterations = None, jacobian = None, linear = None,
-    initial_lambda = None, cost_floor = None, inner_iterations = None, rot_scale = None,
+    initial_lambda = None, lambda_decrease = None, cost_floor = None, inner_iterations = None,
+    rot_scale = None,
     prior_schedule = None, stages = None, restarts = None, restart_scales = None,
     restart_sigma = None,
     accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
@@ -534,6 +542,7 @@ pub fn solve(
     jacobian: Option<&str>,
     linear: Option<&str>,
     initial_lambda: Option<f64>,
+    lambda_decrease: Option<f64>,
     cost_floor: Option<f64>,
     inner_iterations: Option<usize>,
     rot_scale: Option<f64>,
@@ -579,6 +588,9 @@ pub fn solve(
     }
     if let Some(v) = initial_lambda {
         o.lm.initial_lambda = v;
+    }
+    if let Some(v) = lambda_decrease {
+        o.lm.lambda_decrease = v;
     }
     if let Some(v) = cost_floor {
         o.lm.cost_floor = v;

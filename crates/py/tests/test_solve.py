@@ -148,7 +148,10 @@ def test_options_are_checked(synthetic):
         hs.solve(task, hand, plateau_reduction=1.0)
     with pytest.raises(hs.HandsynthError, match=r"prior runs' plateau reduction must be in"):
         hs.solve(task, hand, prior_plateau_reduction=1.0)
+    with pytest.raises(hs.HandsynthError, match=r"damping decrease factor must be in \(0, 1\)"):
+        hs.solve(task, hand, lambda_decrease=1.0)
     d = hs.solve_defaults()
+    assert d["lambda_decrease"] == pytest.approx(1.0 / 3.0)
     assert d["per_branch_starts"] is True and d["nearest_exact"] is True
     assert d["square_plain_pull"] is True
     assert d["plain_prior"] is False and d["prior_sigma"] == 1.0

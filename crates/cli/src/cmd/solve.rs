@@ -49,7 +49,7 @@ With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts p
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
 OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
-<finger>FK.txt), summary.json, convergence.csv and convergence.png (and, where several distinct \
+<finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
 hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
 determine are reported as such, never as measured. Ctrl-C stops and keeps the best so far.",
     after_help = "EXAMPLES:\n    \
@@ -154,6 +154,12 @@ pub struct Args {
     /// toward the anatomical basin.
     #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
     pub prior_plateau: Vec<f64>,
+    /// Smallest factor by which an accepted LM step lowers the damping (Nielsen's rule
+    /// λ·max(X, 1 − (2ρ − 1)³)), in (0, 1); default 1/3. Measured: 0.1 with --prior
+    /// 1,0.01,0.0001,0 is faster at 50 frames (1.55x lower total time over 20 subjects, all
+    /// recovered) but recovers fewer subjects near the minimal number of frames.
+    #[arg(long, value_name = "X")]
+    pub lambda_decrease: Option<f64>,
     /// Angle re-solves of the basin hopping start every joint of a frame from the same
     /// random point, instead of each finger's own joints from each point with the wrist
     /// held (the best start of each finger kept independently; the default).
@@ -277,6 +283,9 @@ struct Summary {
     /// Why `--posterior` gave no fit (the least-squares one is written).
     #[serde(skip_serializing_if = "Option::is_none")]
     posterior_unavailable: Option<String>,
+    /// The options the solve ran with (`handsynth_synth::SolveOptions`: the defaults and
+    /// every option given), so that a fit can be reproduced from its summary.
+    options: SolveOptions,
 }
 
 #[derive(Serialize)]
@@ -384,6 +393,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some((w, r)) = plateau_arg("--prior-plateau", &a.prior_plateau)? {
         opts.prior_plateau_window = w;
         opts.prior_plateau_reduction = r;
+    }
+    if let Some(x) = a.lambda_decrease {
+        opts.lm.lambda_decrease = x;
     }
     if let Some(n) = a.pose_noise {
         if !(n.is_finite() && n > 0.0) {
@@ -579,6 +591,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Some(Err(why)) => Some(why.clone()),
             _ => None,
         },
+        options: opts.clone(),
     };
     super::write_atomic(
         &a.out.join("summary.json"),
