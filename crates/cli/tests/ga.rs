@@ -1,5 +1,5 @@
 //! `handsynth solve -S ga`: a run killed with SIGKILL and resumed from its checkpoint ends
-//! exactly where an uninterrupted run ends (Synthesis II must-show 4), at a small size.
+//! exactly where an uninterrupted run ends, at a small size.
 
 use std::path::Path;
 use std::process::{Command, Stdio};

@@ -1,4 +1,4 @@
-//! Must-show 4: the cost of one Levenberg-Marquardt iteration (normal equations + Schur
+//! The cost of one Levenberg-Marquardt iteration (normal equations + Schur
 //! elimination + reduced solve + retraction + cost) for the full hand at m = 27 … 500.
 //! `RAYON_NUM_THREADS=1 cargo bench -p handsynth-synth --bench lm_iteration`
 #[path = "../tests/support/mod.rs"]

@@ -1,4 +1,4 @@
-//! Issue 3, must-show 2: with pose noise, are the actual axis errors consistent with the
+//! With pose noise, are the actual axis errors consistent with the
 //! predicted standard deviations (`quality::identifiability`: the sandwich covariance with
 //! the noise shared through the first frame's poses)?
 //!
@@ -15,13 +15,13 @@
 //! the residual (not possible where the system is square, m = 27) and for σ given (the
 //! simulated noise level).
 //!
-//! The posterior (session 9, `prior` module): `PRIOR=variability` (the issue's population;
+//! The posterior (`prior` module): `PRIOR=variability` (the issue's population;
 //! `PRIOR=variability:LEN,TILT_DEG,OFFSET_MM[,ANGLE,BASE_ROT,BASE_MM]` for others, the last
 //! three in rad, rad, mm; `PRIOR=DEG,MM` for independent per-axis σ) adds a third report: the
 //! maximum a posteriori fit under that prior centred on the initialised nominal hand and its
 //! posterior σ. `PRIOR_START`: where that fit starts, the prior-free fit (default), `truth`,
 //! `centre`, or `solve`: the whole pipeline, `solve` from the nominal hand with the default
-//! strategy and `SolveOptions::posterior` (must-show 2 as a user runs it). `PRIOR_NOISE=given`:
+//! strategy and `SolveOptions::posterior` (the pipeline as a user runs it). `PRIOR_NOISE=given`:
 //! the simulated noise level instead of the estimate (needed at m = 27).
 //! `PRIOR_CENTRE=oracle`: the prior centred on the nominal hand at the true frame-1 angles.
 //! `PER_JOINT=1`: per-joint RMS of the errors and σ. `FIRST=k`: start at subject k (split runs).

@@ -1,4 +1,4 @@
-//! Session 6's measurement behind `SolveOptions::nearest_exact`: where the first exact fit
+//! The measurement behind `SolveOptions::nearest_exact`: where the first exact fit
 //! at the minimal number of frames is another hand, is the subject or that hand nearer the
 //! initial model? `cargo run --release -p handsynth-synth --example nonunique -- M SUBJECT..`
 //! (subjects as in `examples/recovery`; the solve stops at its first exact fit).

@@ -1,4 +1,4 @@
-//! Must-show 3 (issue 3): the problem instances of the scipy side-by-side
+//! The problem instances of the scipy side-by-side
 //! (`bench/synth_peer.sh`), and our solver's result on each.
 //!
 //! `RAYON_NUM_THREADS=1 cargo run --release -p handsynth-synth --example peer_problems -- OUT.json [SUBJECTS]`

@@ -1,4 +1,4 @@
-//! Must-show 1: recovery of random generic subjects from the nominal hand.
+//! Recovery of random generic subjects from the nominal hand.
 //! `cargo run --release -p handsynth-synth --example recovery -- [M] [SUBJECTS] [camera]`
 #![allow(clippy::unwrap_used)] // tests and examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]

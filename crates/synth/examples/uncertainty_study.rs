@@ -2,15 +2,15 @@
 //! every axis (`quality::identifiability_with`, the pose noise given, shared first-pose noise
 //! included) at the truth of random generic subjects, for several numbers of frames and
 //! ranges of motion. The σ scale linearly with the pose noise, so the pose noise that would
-//! bring the worst axis to a target follows: this sizes an experiment (issue 8, must-show 2:
-//! which frames, noise and views reach 1° and 1 mm).
+//! bring the worst axis to a target follows: this sizes an experiment (which frames, noise
+//! and views would reach, say, 1° and 1 mm on every axis).
 //!
 //! `cargo run --release -p handsynth-synth --example uncertainty_study -- [SUBJECTS]
 //! [NOISE_MM] [NOISE_DEG]` (defaults 5, 0.5, 0.5: about the demo's tracked pose noise).
 //!
 //! Linear theory: it says what the data cannot give (a σ of 10° means no fit is better than
 //! that, whatever the solver), not that a fit reaches its σ (beyond the linear regime the
-//! errors are larger: see BENCHMARKS.md, "Must-show 2").
+//! errors are larger: see BENCHMARKS.md, "Synthesis: pose noise").
 #![allow(clippy::unwrap_used)] // examples may panic on a broken invariant
 #[path = "../tests/support/mod.rs"]
 mod support;

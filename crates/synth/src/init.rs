@@ -164,10 +164,9 @@ fn ik_round(
         angles: q.to_vec(),
         offsets: Vec::new(),
     };
-    // Each round only feeds the next estimate of the base and mountings: measured (session
-    // 6, m = 50), every round ran its 100 iterations creeping by under 0.1 % per few
-    // iterations after the first 10-60; with the plateau stop the five rounds take 0.05 s
-    // instead of 0.3 s and end at the same initial RMS (0.80 mm instead of 0.79 mm).
+    // Each round only feeds the next estimate of the base and mountings, and without a
+    // plateau stop every round creeps for its whole iteration budget after its first tens
+    // of iterations; the stop saves most of that time at practically the same initial RMS.
     let opts = LmOptions {
         max_iterations: 100,
         tolerance: 1e-10,

@@ -108,11 +108,10 @@ pub struct LmOptions {
     pub plateau_reduction: f64,
     /// Smallest factor by which an accepted step lowers the damping λ (Nielsen's rule
     /// `λ ← λ · max(this, 1 − (2ρ − 1)³)`, ρ the ratio of actual to predicted reduction;
-    /// the classic value and the default is 1/3). Measured (session 8, BENCHMARKS.md): 0.1 in
-    /// the solve's runs, with the shorter prior schedule, took 14 % fewer LM iterations and
-    /// 20 % less time on the m = 50 recovery than 1/3 with the same schedule; the prior-free
-    /// final runs were not shorter (median 77 and 78 iterations), the hops and scaled
-    /// attempts were.
+    /// the classic value and the default is 1/3). A smaller factor (0.1) shortens the hops
+    /// and scaled attempts of a solve, not its prior-free final runs; with the shorter prior
+    /// schedule it is faster at 50 frames but recovers fewer subjects near the minimal number
+    /// of frames (BENCHMARKS.md, "Synthesis: recovery from the nominal hand").
     #[serde(default = "default_lambda_decrease")]
     pub lambda_decrease: f64,
 }
@@ -713,12 +712,10 @@ impl Problem {
 }
 
 /// An inner (per-frame angle) iteration that lowers its frame's cost by this relative amount
-/// or less ends that frame's iterations. Measured (session 8, `recovery` example at m = 50,
-/// subject 3, callgrind): with 1e-14 a frame takes 6.4 Gauss-Newton steps on average (linear
-/// convergence on the non-zero residuals of the runs with the prior on) and the inner
-/// iterations are a third of a solve's instructions; 1e-9 made that solve 21 % faster (1.11 s
-/// to 0.87 s), but over 20 subjects it lost one (19 / 20) and, with the other session 8
-/// changes, near the minimal number of frames it lost more (BENCHMARKS.md), so 1e-14 stays.
+/// or less ends that frame's iterations. The inner iterations converge only linearly on the
+/// non-zero residuals of the runs with the prior on, and are about a third of a solve's work;
+/// a looser stop (1e-9) makes a solve faster but loses subjects in the recovery benchmark,
+/// most near the minimal number of frames, so the stop is tight.
 const INNER_REL_IMPROVEMENT: f64 = 1e-14;
 
 impl Problem {
@@ -932,10 +929,9 @@ impl Problem {
     /// basins. The whole frame is then polished from that combination; the lowest cost
     /// wins, so the total never rises. A wrong basin of the shared joints themselves is not
     /// left this way (whole-frame starts can; in the unit test below one frame of seven).
-    /// Measured (session 6, `recovery` example, 20 subjects each, with the initialisation's
-    /// plateau stop): m = 50 20/20 and m = 27 13/20 recovered, against 20/20 and 12/20 with
-    /// whole-frame starts, in less time (BENCHMARKS.md); adding every 4th start as a
-    /// whole-frame start (for the wrist's basins) gave 20/20 and 10/20: not kept.
+    /// In the recovery benchmark these starts recover at least as many subjects as
+    /// whole-frame starts, in less time; mixing in whole-frame starts (for the wrist's
+    /// basins) recovered fewer at the minimal number of frames.
     pub fn optimise_angles_split(
         &self,
         st: State,

@@ -40,7 +40,7 @@
 //! initial model, its covariance moved to the first frame's configuration), with `S`
 //! replaced by `S + P`: the prior bounds what the data leave, the prediction stays in the
 //! linear regime, and it is consistent with the actual errors when the subject comes from
-//! the prior's population (BENCHMARKS.md, issue 3 must-show 2). What the data alone
+//! the prior's population (BENCHMARKS.md, "Synthesis: pose noise"). What the data alone
 //! determine (`undetermined`, `rank`, `condition`) is still reported from `S`.
 
 use faer::{Mat, Side};

@@ -15,14 +15,14 @@
 //!    along the directions in which a subject's hand differs from the initial one (a
 //!    longer link moves every distal axis together; the initialisation's frame-1 angles and
 //!    base may be off), strong across them; `prior_shape = None` pulls every axis toward
-//!    its initial line alike, as before session 10. Measured (session 10): m = 27
-//!    recoveries 12 → 17 of 20 (29 → 34 of 40 over two sets), m = 50 40 / 40 either way. The runs with the prior on end at their own
+//!    its initial line alike (it recovers fewer subjects at the minimal number of frames,
+//!    the same at 50). The runs with the prior on end at their own
 //!    plateau (`prior_plateau_window`/`prior_plateau_reduction`, default as the others':
 //!    less than 0.1 % in 10 iterations; 1 % in 3 is faster, see the measurement at
 //!    [`SolveOptions::prior_plateau_window`]).
-//!    Measured (session 8, BENCHMARKS.md): `1, 0.01, 0.0001, 0` with `lm.lambda_decrease`
-//!    0.1 and a looser inner stop is 2-3x faster at m = 50 (39 of 40 recovered instead of
-//!    40) but slower and worse at 30 frames, so it is not the default.
+//!    The shorter schedule `1, 0.01, 0.0001, 0` with `lm.lambda_decrease` 0.1 is faster at
+//!    50 frames but recovers fewer subjects near the minimal number of frames, so it is an
+//!    option, not the default (BENCHMARKS.md).
 //! 4. While the prior is on, every LM step is followed by *inner iterations*
 //!    (`lm.inner_iterations`, default 10; the last, prior-free run has none):
 //!    each frame's angles re-optimised with the axes held (as Ceres's inner iterations, a
@@ -49,8 +49,8 @@
 //!    kept independently: [`Problem::optimise_angles_split`]) and the run is
 //!    repeated while that helps; then random perturbations of all axes (`hop_sizes` times a
 //!    size proportional to the RMS error), each
-//!    followed by the same angle re-solve and a run, kept when the cost drops. Measured
-//!    (session 3): most local minima of the joint problem hold a few frames in a wrong
+//!    followed by the same angle re-solve and a run, kept when the cost drops. Why: most
+//!    local minima of the joint problem hold a few frames in a wrong
 //!    basin of their inverse kinematics; the rest lie within about 0.01 rad and 0.2 mm of
 //!    the subject. See BENCHMARKS.md for the recovery rates with and without it. Runs end
 //!    at a plateau (`lm.plateau_window`/`plateau_reduction`, default less than 0.1 % in 10
@@ -59,8 +59,9 @@
 //!    runs).
 //! 8. While no attempt fits to `accept_rms`: steps 1 and 3-7 again from the initial model
 //!    scaled about its base origin by each of `restart_scales` in turn (default 0.92, 1.08,
-//!    0.85, 1.15: a uniformly smaller or larger hand), the lowest cost kept. Measured
-//!    (session 5): the m = 50 recovery from 18 to 20 of 20, m = 27 from 7 to 12 of 20.
+//!    0.85, 1.15: a uniformly smaller or larger hand), the lowest cost kept: real hands
+//!    differ from the nominal one's lengths by about ±15 %, and some subjects are reached
+//!    only from a scaled start.
 //! 9. At the minimal number of frames (square design equations, many exact solutions) the
 //!    attempts of step 8 all run even after an exact fit, and the exact fit nearest the
 //!    initial model is returned (`nearest_exact`; [`Solution::exact_fits`] says how many
@@ -109,10 +110,9 @@ pub struct SolveOptions {
     /// if the nail poses had noise `prior_sigma · √w` mm. The pull is then weak along the
     /// directions in which hands differ (a longer finger moves all its distal axes
     /// together) and strong across them. `None`: the plain pull, every axis toward its
-    /// initial line by its direction (× ℓ) and position differences, all alike.
-    /// Measured (session 10, the `recovery` example side by side, BENCHMARKS.md): m = 27
-    /// 17 / 20 instead of 12 / 20 on the subjects, 34 / 40 instead of 29 / 40 over
-    /// two sets; m = 50 40 / 40 either way, 35 of them in the first attempt instead of 27.
+    /// initial line by its direction (× ℓ) and position differences, all alike. The shaped
+    /// pull recovers more subjects at the minimal number of frames and solves more in the
+    /// first attempt (BENCHMARKS.md, docs/BENCHMARKS-HISTORY.md).
     #[serde(default = "default_prior_shape")]
     pub prior_shape: Option<Variability>,
     /// See `prior_shape`: the pose noise (mm) that the shaped prior at weight 1 stands for.
@@ -173,11 +173,9 @@ pub struct SolveOptions {
     /// basin): a run ends when its cost fell by less than `prior_plateau_reduction` over
     /// its last `prior_plateau_window` iterations (0: off). Default the same as the
     /// prior-free runs' (`lm.plateau_window` / `lm.plateau_reduction`: 0.1 % in 10).
-    /// Measured (session 6): the prior runs reach their plateau within 2-3 iterations and
-    /// then creep 10-20 more; with 3 / 1 % they take 5-9 iterations each and a first
-    /// attempt that needs no hop takes 0.7-1.0 s instead of 1.1-1.6 s at m = 50, but the
-    /// recovery fell (m = 50: 19/20 instead of 20/20; m = 27: 9 of the first 15 subjects
-    /// instead of 10), so it is not the default.
+    /// The prior runs reach their plateau within a few iterations and then creep; a
+    /// looser stop (1 % in 3) makes a solve faster but recovers fewer subjects, so it is
+    /// not the default.
     #[serde(default = "default_prior_plateau_window")]
     pub prior_plateau_window: usize,
     /// See `prior_plateau_window`.
@@ -189,19 +187,17 @@ pub struct SolveOptions {
     /// the exact fit nearest the initial model (the anatomical choice among them; with
     /// `prior_shape` by its Mahalanobis distance);
     /// [`Solution::exact_fits`] counts the distinct ones found. Elsewhere (more frames than
-    /// the minimum) the first exact fit ends the solve as before. Measured (session 6, m =
-    /// 27): of five data sets whose solve returned an exact fit of another hand, the
-    /// subject was the nearer of the two to the initial model in four.
+    /// the minimum) the first exact fit ends the solve. Where the data admit another exact
+    /// hand, the subject is usually the one nearer the initial model.
     #[serde(default = "default_true")]
     pub nearest_exact: bool,
     /// At square data with the shaped pull (`nearest_exact` and `prior_shape` set), run
     /// every attempt a second time with the plain pull, pooling their exact fits for the
     /// choice (by the shaped prior's Mahalanobis distance). The two pulls relax toward
     /// different exact fits, and at the minimal number of frames each finds subjects the
-    /// other misses: measured (session 10, `recovery` example, m = 27) the shaped pull lost
-    /// subjects 1, 13, 16 of set A, 22, 27 of B and 37 of C, the plain pull 0, 2, 8, 12, 14,
-    /// 15, 16, 17 of A, 22 of B and 30, 38 of C. Twice the attempts (the time of a square
-    /// solve about doubles); elsewhere nothing changes.
+    /// other misses (the two lose largely different subjects in the recovery benchmark).
+    /// Twice the attempts (the time of a square solve about doubles); elsewhere nothing
+    /// changes.
     #[serde(default = "default_true")]
     pub square_plain_pull: bool,
     /// After the fit, also the maximum a posteriori fit under the Gaussian prior of this
@@ -241,9 +237,8 @@ fn default_prior_tolerance() -> f64 {
     1e-10
 }
 
-/// Measured (session 5, `recovery` example, 20 subjects): at m = 50 the two subjects whose
-/// first attempt ends in a local minimum are recovered from 0.85 / 1.15 (not from 0.92 /
-/// 1.08); at m = 27 the recovery went from 7 to 11 of 20 with 0.92 and 1.08 alone.
+/// Uniformly smaller and larger hands, nearest first: some subjects whose first attempt ends
+/// in a local minimum are reached only from ±15 %.
 fn default_restart_scales() -> Vec<f64> {
     vec![0.92, 1.08, 0.85, 1.15]
 }
@@ -745,8 +740,7 @@ fn random_starts(
 
 /// Basin hopping after the final run, while the fit is above `accept_rms`.
 ///
-/// Measured (session 3, 20 subjects at m = 50): the local minima the prior-free run stops in
-/// are of two kinds. (1) Some frames' angles sit in a wrong basin of that frame's inverse
+/// The local minima the prior-free run stops in are of two kinds. (1) Some frames' angles sit in a wrong basin of that frame's inverse
 /// kinematics (nearly planar fingers have several), and the axes bend to fit them; a
 /// multi-start re-solve of every frame's angles with the axes held (`angle_starts` random
 /// points in the ranges per frame, the best kept, so the cost never rises) followed by

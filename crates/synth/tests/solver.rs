@@ -125,7 +125,7 @@ fn exact_start_on_a_generic_subject_stays_exact_and_is_determined() {
     assert_eq!(sol.identifiability.rank, 104);
 }
 
-/// Must-show 6: data from the nominal hand (parallel flexion axes, concurrent wrist axes)
+/// Data from the nominal hand (parallel flexion axes, concurrent wrist axes)
 /// leaves parameters undetermined, and the report names them without standard deviations.
 #[test]
 fn nominal_hand_data_reports_undetermined_parameters() {
@@ -194,10 +194,10 @@ fn geodesic_acceleration_converges_from_a_perturbed_truth() {
     }
 }
 
-/// Must-show 1 on one subject: from the nominal hand, a generic subject at m = 50 is
+/// Recovery on one subject: from the nominal hand, a generic subject at m = 50 is
 /// recovered to 1e-6 by the default strategy. This subject (support seed 9, as in
 /// `examples/recovery`) ends the prior path at a local minimum (cost 0.1, some frames in a
-/// wrong inverse-kinematics basin, measured in session 3); the basin hopping brings it to
+/// wrong inverse-kinematics basin); the basin hopping brings it to
 /// the truth, so this test covers `hop`.
 #[test]
 fn default_strategy_recovers_a_generic_subject_from_the_nominal_hand() {
