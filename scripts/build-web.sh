@@ -2,9 +2,11 @@
 # Builds the viewer's web bundle into OUTDIR (default: out/web): index.html plus pkg/ with
 # the wasm-bindgen JS glue and handsynth_viewer_bg.wasm. Any static server can serve OUTDIR.
 #
-# Needs: rustup target wasm32-unknown-unknown, and wasm-bindgen-cli of EXACTLY the version
-# of the wasm-bindgen crate in Cargo.lock (0.2.130):
-#   cargo install wasm-bindgen-cli --version 0.2.130   # without --locked (a crate its lockfile names is missing from the mirror)
+# Installs what it needs when missing, through `scripts/setup.sh web` (as scripts/ci-viewer.sh
+# does): the rustup target wasm32-unknown-unknown, and wasm-bindgen-cli of EXACTLY the version
+# the root Cargo.toml pins (`wasm-bindgen = "=0.2.130"`), installed without --locked (a crate
+# its lockfile names is missing from the registry mirror); that first install is a long build
+# (about half an hour on two cores). SETUP=0 skips the install and only checks.
 # Do not run Debian's wasm-opt (binaryen 108) on the output: it breaks wasm-bindgen 0.2.130.
 #
 # Env: CARGO_TARGET_DIR (default target/), PROFILE (release|dev, default release).
@@ -17,15 +19,17 @@ target_dir="${CARGO_TARGET_DIR:-$here/target}"
 # The exact pin in the root Cargo.toml (`wasm-bindgen = "=X.Y.Z"`); the CLI must match it.
 want="$(sed -n 's/^wasm-bindgen = "=\([0-9.]*\)"$/\1/p' "$here/Cargo.toml")"
 [ -n "$want" ] || { echo "$0: no exact wasm-bindgen pin in Cargo.toml" >&2; exit 1; }
-if ! command -v wasm-bindgen >/dev/null; then
-    echo "build-web: wasm-bindgen not found; install it with: cargo install wasm-bindgen-cli --version $want" >&2
-    exit 1
+have="$(wasm-bindgen --version 2>/dev/null | awk '{print $2}' || true)"
+if [ "$have" != "$want" ] || ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+    if [ "${SETUP:-1}" = 0 ]; then
+        echo "build-web: need wasm-bindgen-cli $want (have: ${have:-none}) and the wasm32-unknown-unknown target; run: scripts/setup.sh web" >&2
+        exit 1
+    fi
+    "$here/scripts/setup.sh" web
+    command -v wasm-bindgen >/dev/null || export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
 fi
 have="$(wasm-bindgen --version | awk '{print $2}')"
-if [ "$have" != "$want" ]; then
-    echo "build-web: wasm-bindgen CLI is $have but Cargo.toml pins wasm-bindgen $want; run: cargo install wasm-bindgen-cli --version $want" >&2
-    exit 1
-fi
+[ "$have" = "$want" ] || { echo "build-web: wasm-bindgen CLI is $have after setup, Cargo.toml pins $want" >&2; exit 1; }
 
 flag=(--release); dir=release
 if [ "$profile" = dev ]; then flag=(); dir=debug; fi
