@@ -123,7 +123,11 @@ part_web() {
     if ! command -v cargo >/dev/null && [ -x "$HOME/.cargo/bin/cargo" ]; then
         export PATH="$HOME/.cargo/bin:$PATH"
     fi
-    command -v cargo >/dev/null || { say "web: no cargo (run scripts/setup.sh rust first)" >&2; return 1; }
+    if ! command -v cargo >/dev/null; then
+        if [ "$check_only" = 1 ]; then missing+=("web: cargo (the rust part first)"); return 0; fi
+        say "web: no cargo (run scripts/setup.sh rust first)" >&2
+        return 1
+    fi
     if command -v rustup >/dev/null; then
         if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
             if [ "$check_only" = 1 ]; then missing+=("web: rustup target wasm32-unknown-unknown")
