@@ -75,17 +75,86 @@ fn sanitize(e: f64) -> f64 {
     }
 }
 
+/// Repairs, optionally polishes, and scores `x`. The error stored is always `p.error` of
+/// the final genes (not the local search's own figure), so that a resumed run can recompute
+/// every stored error from the genes and get the same numbers bit for bit.
 fn evaluate<P: GaProblem + ?Sized>(p: &P, o: &GaOptions, mut x: Vec<f64>) -> Individual {
     p.repair(&mut x);
-    let e = if o.local_search {
-        p.local_search(&mut x, o.local_iterations)
-    } else {
-        p.error(&x)
-    };
-    Individual {
-        x,
-        error: sanitize(e),
+    if o.local_search {
+        p.local_search(&mut x, o.local_iterations);
     }
+    Individual {
+        error: sanitize(p.error(&x)),
+        x,
+    }
+}
+
+/// A state read from a checkpoint, made safe to continue: its structure and options are
+/// checked ([`GaState::check_structure`], after the limits of this call are merged in), its
+/// individuals must fit `problem` ([`GaProblem::check`]), and no stored error is trusted:
+/// each is recomputed from the genes (identical for a checkpoint this engine wrote), the
+/// islands re-sorted, the best re-derived, and an archived solution whose genes are not
+/// exact refused.
+fn resume_state<P: GaProblem + ?Sized>(
+    problem: &P,
+    options: &GaOptions,
+    mut s: GaState,
+    checkpoint: Option<&Path>,
+) -> Result<GaState, Error> {
+    let bad = |message: String| Error::Checkpoint {
+        path: checkpoint.map_or_else(|| "(resumed state)".into(), Path::to_path_buf),
+        message,
+    };
+    if s.dim != problem.dim() {
+        return Err(bad(format!(
+            "it holds individuals of length {}, this problem has {} (another task, finger \
+selection or model?)",
+            s.dim,
+            problem.dim()
+        )));
+    }
+    s.options.generations = options.generations;
+    s.options.time_limit = options.time_limit;
+    s.options.stop_at_target = options.stop_at_target;
+    s.options.checkpoint_every_generations = options.checkpoint_every_generations;
+    s.options.checkpoint_every = options.checkpoint_every;
+    s.check_structure().map_err(bad)?;
+    let rescore = |ind: &mut Individual, at: &dyn Fn() -> String| -> Result<(), Error> {
+        problem
+            .check(&ind.x)
+            .map_err(|m| bad(format!("{}: {m}", at())))?;
+        ind.error = sanitize(problem.error(&ind.x));
+        Ok(())
+    };
+    for (i, isl) in s.islands.iter_mut().enumerate() {
+        for (k, ind) in isl.iter_mut().enumerate() {
+            rescore(ind, &|| format!("island {i}, individual {k}"))?;
+        }
+        sort_population(isl);
+    }
+    rescore(&mut s.best, &|| "best".to_string())?;
+    let threshold = 1.0 / s.options.target_fitness;
+    for (j, a) in s.archive.solutions.iter_mut().enumerate() {
+        rescore(&mut a.individual, &|| format!("archive solution {j}"))?;
+        if a.individual.error > threshold {
+            return Err(bad(format!(
+                "archive solution {j}: its genes give the error {:e}, above the exact-solution \
+threshold {threshold:e} (1 / target fitness): not an exact solution",
+                a.individual.error
+            )));
+        }
+    }
+    if let Some(b) = s
+        .islands
+        .iter()
+        .filter_map(|i| i.first())
+        .min_by(|a, b| a.error.total_cmp(&b.error))
+    {
+        if b.error < s.best.error {
+            s.best = b.clone();
+        }
+    }
+    Ok(s)
 }
 
 /// Selection weights of a sorted population (thesis Alg. 2 reads them as fitness).
@@ -420,8 +489,10 @@ fn next_generation<P: GaProblem + ?Sized>(p: &P, state: &mut GaState) {
 /// `checkpoint_every_generations` generations, whenever `checkpoint_every` has passed, and
 /// when the run ends for any reason; a resumed run takes its options from the checkpoint
 /// except the limits (`generations`, `time_limit`, `stop_at_target`) and the checkpoint
-/// cadence, which come from `options`. `stop` is polled between generations (Ctrl-C keeps
-/// the best so far).
+/// cadence, which come from `options`. A resumed state is checked in full first and its
+/// stored errors are recomputed from the genes (a checkpoint is never trusted: an edited one
+/// is refused with the place of the fault, never run or panicked on). `stop` is polled
+/// between generations (Ctrl-C keeps the best so far).
 pub fn run<P: GaProblem + ?Sized>(
     problem: &P,
     options: &GaOptions,
@@ -433,21 +504,7 @@ pub fn run<P: GaProblem + ?Sized>(
     options.validate()?;
     let started = Instant::now();
     let mut state = match resume {
-        Some(mut s) => {
-            if s.dim != problem.dim() {
-                return Err(Error::InvalidOptions(format!(
-                    "checkpoint holds individuals of length {}, this problem has {}",
-                    s.dim,
-                    problem.dim()
-                )));
-            }
-            s.options.generations = options.generations;
-            s.options.time_limit = options.time_limit;
-            s.options.stop_at_target = options.stop_at_target;
-            s.options.checkpoint_every_generations = options.checkpoint_every_generations;
-            s.options.checkpoint_every = options.checkpoint_every;
-            s
-        }
+        Some(s) => resume_state(problem, options, s, checkpoint)?,
         None => {
             let mut s = initial_state(problem, options);
             update_best_and_archive(problem, &mut s);
@@ -686,6 +743,171 @@ mod tests {
         }
         assert_eq!(c[0], 0);
         assert!((c[1] as f64 / c[2] as f64 - 3.0).abs() < 0.4, "{c:?}");
+    }
+
+    /// A checkpoint of a short run of `opts()` (3 generations), as JSON.
+    fn checkpoint_json(dir: &Path) -> serde_json::Value {
+        let ck = dir.join("ck.json");
+        let stop = AtomicBool::new(false);
+        let half = GaOptions {
+            generations: 3,
+            ..opts()
+        };
+        run(
+            &DoubleWell { n: 4 },
+            &half,
+            None,
+            Some(&ck),
+            &stop,
+            &mut |_| true,
+        )
+        .expect("half");
+        serde_json::from_str(&std::fs::read_to_string(&ck).expect("read")).expect("json")
+    }
+
+    /// Writes `v`, loads it and resumes it: the error, which must exist (never a panic).
+    fn resume_edited(dir: &Path, v: &serde_json::Value) -> Result<GaOutcome, Error> {
+        let ck = dir.join("edited.json");
+        std::fs::write(&ck, serde_json::to_string(v).expect("json")).expect("write");
+        let s = GaState::load(&ck)?;
+        let stop = AtomicBool::new(false);
+        run(
+            &DoubleWell { n: 4 },
+            &opts(),
+            Some(s),
+            Some(&ck),
+            &stop,
+            &mut |_| true,
+        )
+    }
+
+    #[test]
+    fn edited_checkpoints_are_refused_with_the_place_of_the_fault() {
+        let dir = tempfile_dir("edited");
+        let good = checkpoint_json(&dir);
+        type Edit = fn(&mut serde_json::Value);
+        let cases: [(&str, Edit, &str); 12] = [
+            (
+                "population",
+                |v| v["options"]["population"] = 1.into(),
+                "population",
+            ),
+            ("islands", |v| v["options"]["islands"] = 2.into(), "island"),
+            (
+                "zero islands",
+                |v| v["options"]["islands"] = 0.into(),
+                "island",
+            ),
+            (
+                "pop mismatch",
+                |v| v["options"]["population"] = 60.into(),
+                "island 0 holds",
+            ),
+            (
+                "elite",
+                |v| v["options"]["elite_fraction"] = 2.0.into(),
+                "eliteness",
+            ),
+            (
+                "crossover",
+                |v| v["options"]["crossover_rate"] = 5.0.into(),
+                "crossover",
+            ),
+            (
+                "negative",
+                |v| v["options"]["migration_rate"] = (-0.1).into(),
+                "migration",
+            ),
+            (
+                "negative mutation",
+                |v| v["options"]["mutation_rate"] = (-1.0).into(),
+                "mutation",
+            ),
+            (
+                "short genes",
+                |v| {
+                    v["islands"][0][3]["x"].as_array_mut().expect("x").pop();
+                },
+                "island 0, individual 3: 3 gene(s)",
+            ),
+            (
+                "empty genes",
+                |v| v["islands"][0][1]["x"] = serde_json::json!([]),
+                "individual 1",
+            ),
+            (
+                "best genes",
+                |v| v["best"]["x"] = serde_json::json!([1.0]),
+                "best",
+            ),
+            ("dim", |v| v["dim"] = 7.into(), "dim is 7"),
+        ];
+        for (what, edit, expect) in cases {
+            let mut v = good.clone();
+            edit(&mut v);
+            match resume_edited(&dir, &v) {
+                Ok(_) => panic!("{what}: the edited checkpoint was run"),
+                Err(e) => {
+                    let m = e.to_string();
+                    assert!(m.contains(expect), "{what}: {m}");
+                    assert!(m.contains("edited.json"), "{what}: names the file: {m}");
+                }
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn stored_errors_are_recomputed_from_the_genes() {
+        let dir = tempfile_dir("claims");
+        let good = checkpoint_json(&dir);
+        // A best claimed exact with all-zero genes (DoubleWell error 4 there).
+        let mut v = good.clone();
+        v["best"] = serde_json::json!({"x": [0.0, 0.0, 0.0, 0.0], "error": 0.0});
+        for isl in v["islands"].as_array_mut().expect("islands") {
+            for ind in isl.as_array_mut().expect("island") {
+                ind["x"] = serde_json::json!([0.0, 0.0, 0.0, 0.0]);
+                ind["error"] = 0.0.into();
+            }
+        }
+        v["archive"]["solutions"] = serde_json::json!([]);
+        let stop = AtomicBool::new(false);
+        let ck = dir.join("claims.json");
+        std::fs::write(&ck, serde_json::to_string(&v).expect("json")).expect("write");
+        let s = GaState::load(&ck).expect("structurally valid");
+        let no_more = GaOptions {
+            generations: 3,
+            ..opts()
+        };
+        let out = run(
+            &DoubleWell { n: 4 },
+            &no_more,
+            Some(s),
+            None,
+            &stop,
+            &mut |_| true,
+        )
+        .expect("resumes");
+        assert_ne!(out.termination, GaTermination::TargetReached);
+        assert_eq!(out.state.best.error, 4.0);
+        assert!(out.state.islands[0].iter().all(|i| i.error == 4.0));
+        // An archived "exact solution" that is not one is refused.
+        let mut v = good.clone();
+        v["archive"]["solutions"] = serde_json::json!([
+            {"individual": {"x": [0.0, 0.0, 0.0, 0.0], "error": 0.0}, "found_at": 1, "hits": 1}
+        ]);
+        let e = resume_edited(&dir, &v).err().expect("refused").to_string();
+        assert!(
+            e.contains("archive solution 0") && e.contains("not an exact solution"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn tempfile_dir(tag: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("hs-ga-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).expect("dir");
+        d
     }
 
     #[test]

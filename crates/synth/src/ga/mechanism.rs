@@ -271,6 +271,31 @@ impl GaProblem for MechanismGa<'_> {
         }
     }
 
+    /// Every axis direction must be a unit vector (the engine's repair and the local search
+    /// keep them so): a zero or unnormalised one is a degenerate or edited individual.
+    fn check(&self, x: &[f64]) -> Result<(), String> {
+        if x.len() != self.dim() {
+            return Err(format!(
+                "{} gene(s), this problem has {}",
+                x.len(),
+                self.dim()
+            ));
+        }
+        let names = self.problem.model.qualified_joint_names();
+        for i in 0..self.r() {
+            let n = Vector3::new(x[6 * i], x[6 * i + 1], x[6 * i + 2]).norm();
+            if !((n - 1.0).abs() <= 1e-6) {
+                return Err(format!(
+                    "the axis direction of joint {} (genes {}..{}) has length {n}, not a unit vector",
+                    names.get(i).map_or("?", String::as_str),
+                    6 * i,
+                    6 * i + 3
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn error(&self, x: &[f64]) -> f64 {
         self.problem.data_cost(&self.decode(x)).0
     }

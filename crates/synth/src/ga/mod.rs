@@ -50,6 +50,14 @@ pub trait GaProblem: Sync {
     /// The summed error of eq. (5.7); 0 at an exact solution.
     fn error(&self, x: &[f64]) -> f64;
 
+    /// Says what is wrong with an individual read from a checkpoint, beyond its length and
+    /// finiteness (which the engine checks): e.g. a mechanism's axis direction that is not a
+    /// unit vector. Every individual the engine itself produces passes. Default: nothing.
+    fn check(&self, x: &[f64]) -> Result<(), String> {
+        let _ = x;
+        Ok(())
+    }
+
     /// Moves `x` towards its local minimum with at most `max_iterations` iterations and returns
     /// its error (the hybrid, thesis §5.3.3). The default does nothing.
     fn local_search(&self, x: &mut Vec<f64>, max_iterations: usize) -> f64 {

@@ -103,14 +103,19 @@ impl Default for GaOptions {
 }
 
 impl GaOptions {
-    /// Refuses options that cannot run.
+    /// Refuses options that cannot run. The one check of GA options wherever they come from:
+    /// the command line, Python, and the options stored in a checkpoint (checked again on
+    /// resume, see [`super::run`]). NaN fails every range check.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |what: &str| Err(Error::InvalidOptions(what.to_string()));
+        let bad = |what: String| Err(Error::InvalidOptions(what));
         if self.population < 4 {
-            return bad("population must be at least 4");
+            return bad(format!(
+                "population must be at least 4 (breeding picks 3 others), got {}",
+                self.population
+            ));
         }
         if self.islands == 0 {
-            return bad("at least one island");
+            return bad("islands: at least one island, got 0".to_string());
         }
         for (v, name) in [
             (self.elite_fraction, "eliteness"),
@@ -118,17 +123,32 @@ impl GaOptions {
             (self.migration_rate, "migration rate"),
         ] {
             if !(0.0..=1.0).contains(&v) {
-                return bad(&format!("{name} must lie in [0, 1], got {v}"));
+                return bad(format!("{name} must lie in [0, 1], got {v}"));
             }
         }
-        if !(self.mutation_rate >= 0.0) || !self.mutation_rate.is_finite() {
-            return bad("mutation rate must be a finite non-negative number");
+        if !(self.mutation_rate >= 0.0 && self.mutation_rate.is_finite()) {
+            return bad(format!(
+                "mutation rate must be a finite non-negative number, got {}",
+                self.mutation_rate
+            ));
         }
-        if !(self.mutation_sigma > 0.0) {
-            return bad("mutation sigma must be positive");
+        if !(self.mutation_sigma > 0.0 && self.mutation_sigma.is_finite()) {
+            return bad(format!(
+                "mutation sigma must be a positive finite number, got {}",
+                self.mutation_sigma
+            ));
         }
-        if !(self.target_fitness > 0.0) {
-            return bad("fitness target must be positive");
+        if !(self.target_fitness > 0.0 && self.target_fitness.is_finite()) {
+            return bad(format!(
+                "fitness target must be a positive finite number, got {}",
+                self.target_fitness
+            ));
+        }
+        if !(self.archive_tolerance >= 0.0 && self.archive_tolerance.is_finite()) {
+            return bad(format!(
+                "distinct-solution tolerance must be a finite non-negative number, got {}",
+                self.archive_tolerance
+            ));
         }
         Ok(())
     }

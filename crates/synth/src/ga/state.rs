@@ -111,6 +111,101 @@ impl GaState {
                 s.schema
             )));
         }
+        s.check_structure().map_err(err)?;
         Ok(s)
     }
+
+    /// Checks that the state is one a run can continue from, whatever wrote it: its options
+    /// pass [`GaOptions::validate`]; it holds `options.islands` islands of
+    /// `options.population` individuals; every individual (the population, the best, the
+    /// archive) has `dim` finite genes and a non-negative error; the counters are in range.
+    /// What needs the problem (its dimension, degenerate genes, the errors recomputed from
+    /// the genes) is checked by [`super::run`] on resume. The message locates the fault.
+    pub fn check_structure(&self) -> Result<(), String> {
+        self.options
+            .validate()
+            .map_err(|e| format!("options: {e}"))?;
+        let o = &self.options;
+        if self.dim == 0 {
+            return Err("dim is 0: an individual needs at least one gene".to_string());
+        }
+        if self.islands.len() != o.islands {
+            return Err(format!(
+                "options.islands is {} but the checkpoint holds {} island(s)",
+                o.islands,
+                self.islands.len()
+            ));
+        }
+        for (i, isl) in self.islands.iter().enumerate() {
+            if isl.len() != o.population {
+                return Err(format!(
+                    "island {i} holds {} individual(s), options.population is {}",
+                    isl.len(),
+                    o.population
+                ));
+            }
+            for (k, ind) in isl.iter().enumerate() {
+                check_individual(ind, self.dim)
+                    .map_err(|m| format!("island {i}, individual {k}: {m}"))?;
+            }
+        }
+        check_individual(&self.best, self.dim).map_err(|m| format!("best: {m}"))?;
+        for (j, a) in self.archive.solutions.iter().enumerate() {
+            check_individual(&a.individual, self.dim)
+                .map_err(|m| format!("archive solution {j}: {m}"))?;
+            if a.found_at > self.generation {
+                return Err(format!(
+                    "archive solution {j}: found at generation {}, after the checkpoint's generation {}",
+                    a.found_at, self.generation
+                ));
+            }
+        }
+        if self.generation == u64::MAX {
+            return Err("generation is at the largest representable value".to_string());
+        }
+        if !(self.elapsed_secs.is_finite() && self.elapsed_secs >= 0.0) {
+            return Err(format!(
+                "elapsed_secs must be a finite non-negative number, got {}",
+                self.elapsed_secs
+            ));
+        }
+        for (j, h) in self.history.iter().enumerate() {
+            if h.generation > self.generation {
+                return Err(format!(
+                    "history entry {j}: generation {} is after the checkpoint's generation {}",
+                    h.generation, self.generation
+                ));
+            }
+            for (v, name) in [
+                (h.best_fitness, "best_fitness"),
+                (h.mean_fitness, "mean_fitness"),
+                (h.best_error, "best_error"),
+                (h.elapsed_secs, "elapsed_secs"),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!(
+                        "history entry {j}: {name} must be a finite non-negative number, got {v}"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An individual's genes: `dim` finite numbers; its error non-negative.
+fn check_individual(ind: &Individual, dim: usize) -> Result<(), String> {
+    if ind.x.len() != dim {
+        return Err(format!(
+            "{} gene(s), the checkpoint's dim is {dim}",
+            ind.x.len()
+        ));
+    }
+    if let Some(g) = ind.x.iter().position(|v| !v.is_finite()) {
+        return Err(format!("gene {g} is {}, not a finite number", ind.x[g]));
+    }
+    if !(ind.error >= 0.0) {
+        return Err(format!("error {} is negative", ind.error));
+    }
+    Ok(())
 }
