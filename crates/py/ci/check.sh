@@ -15,6 +15,9 @@ t0=$(date +%s)
 "$py" -m venv --clear "$venv"
 # The README's install command (maturin is fetched by pip as the PEP 517 backend).
 "$venv/bin/python" -m pip install --quiet ./crates/py
+# opencv-python-headless: test_calibrate.py runs scripts/calibrate_camera.py (OpenCV's
+# calibrateCamera) on checkerboard photos it renders.
+"$venv/bin/python" -m pip install --quiet opencv-python-headless
 "$venv/bin/python" -m pip install --quiet pytest mypy
 t1=$(date +%s)
 echo "python: fresh venv + pip install ./crates/py: $((t1 - t0)) s"
