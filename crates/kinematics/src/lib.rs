@@ -39,4 +39,7 @@ pub use gen::{
 };
 pub use hand::{nominal_hand, Finger};
 pub use model::{Branch, Joint, TreeModel};
-pub use task::{PoseFrame, Task, Truth, TASK_SCHEMA};
+pub use task::{
+    check_covariance, PoseCovariance, PoseFrame, Task, Truth, COVARIANCE_SYMMETRY_TOLERANCE,
+    TASK_SCHEMA,
+};

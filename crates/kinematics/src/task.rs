@@ -30,6 +30,50 @@ pub struct Truth {
     pub angles: Vec<Vec<f64>>,
 }
 
+/// A pose error covariance: 6 rows of 6 numbers, order `(wx, wy, wz, vx, vy, vz)` (rad, mm);
+/// see [`Task::covariances`].
+pub type PoseCovariance = [[f64; 6]; 6];
+
+/// Relative tolerance of the symmetry check of a [`PoseCovariance`]: `|c_ij - c_ji|` may be at
+/// most this times `sqrt(c_ii c_jj)` (values written as decimal text round-trip well within it).
+pub const COVARIANCE_SYMMETRY_TOLERANCE: f64 = 1e-9;
+
+/// Checks that `c` is finite, symmetric within [`COVARIANCE_SYMMETRY_TOLERANCE`] and positive
+/// definite (its Cholesky factorisation exists); the error says which of these fails.
+pub fn check_covariance(c: &PoseCovariance) -> Result<(), String> {
+    for (i, row) in c.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(format!("covariance entry ({i}, {j}) is {v}, not finite"));
+            }
+        }
+    }
+    for i in 0..6 {
+        if c[i][i] <= 0.0 {
+            return Err(format!(
+                "covariance diagonal entry ({i}, {i}) is {}, not positive",
+                c[i][i]
+            ));
+        }
+    }
+    for i in 0..6 {
+        for j in (i + 1)..6 {
+            let scale = (c[i][i] * c[j][j]).sqrt();
+            if (c[i][j] - c[j][i]).abs() > COVARIANCE_SYMMETRY_TOLERANCE * scale {
+                return Err(format!(
+                    "covariance is not symmetric: entry ({i}, {j}) is {} but ({j}, {i}) is {}",
+                    c[i][j], c[j][i]
+                ));
+            }
+        }
+    }
+    let m = nalgebra::Matrix6::from_fn(|i, j| 0.5 * (c[i][j] + c[j][i]));
+    if m.cholesky().is_none() {
+        return Err("covariance is not positive definite (no Cholesky factorisation)".into());
+    }
+    Ok(())
+}
+
 /// A task: for each branch and frame the pose of the nail (`frame_from_nail`), `None` where
 /// it was not observed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -46,6 +90,15 @@ pub struct Task {
     pub frame_names: Vec<String>,
     /// `poses[branch][frame]`.
     pub poses: Vec<Vec<Option<DualQuat>>>,
+    /// Optional per-pose error covariances, `covariances[branch][frame]`, the same shape as
+    /// `poses` when present (empty: none given; not written then, so older files read
+    /// unchanged). Each entry is `None` or the 6x6 symmetric positive-definite covariance of
+    /// the pose error `d = (wx, wy, wz, vx, vy, vz)` defined by `measured = true * D`,
+    /// `D = (R(w), v)`: `w` a rotation vector in rad and `v` a translation in mm, both in the
+    /// nail's own frame (so a change of the poses' base frame leaves it unchanged). Units
+    /// rad², rad·mm, mm². An entry may be given only where the pose is observed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub covariances: Vec<Vec<Option<PoseCovariance>>>,
     /// Ground truth, when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<Truth>,
@@ -63,6 +116,7 @@ impl Task {
                 .into_iter()
                 .map(|b| b.into_iter().map(Some).collect())
                 .collect(),
+            covariances: Vec::new(),
             truth: None,
         }
     }
@@ -110,6 +164,7 @@ impl Task {
                 }
             }
         }
+        self.validate_covariances(context)?;
         if !self.frame_names.is_empty() && self.frame_names.len() != m {
             return Err(err(format!(
                 "{} frame names for {m} frames",
@@ -135,5 +190,180 @@ impl Task {
             }
         }
         Ok(())
+    }
+
+    /// Checks [`Task::covariances`] when present: one list per branch, one entry per frame, an
+    /// entry only where the pose is observed, each a valid [`PoseCovariance`].
+    fn validate_covariances(&self, context: &str) -> Result<(), Error> {
+        if self.covariances.is_empty() {
+            return Ok(());
+        }
+        let err = |message: String| Error::Data {
+            context: context.to_string(),
+            message,
+        };
+        if self.covariances.len() != self.poses.len() {
+            return Err(err(format!(
+                "covariances for {} branches, poses for {}",
+                self.covariances.len(),
+                self.poses.len()
+            )));
+        }
+        for ((b, p), c) in self.branches.iter().zip(&self.poses).zip(&self.covariances) {
+            if c.len() != p.len() {
+                return Err(err(format!(
+                    "branch `{b}` has {} covariances for {} frames",
+                    c.len(),
+                    p.len()
+                )));
+            }
+            for (f, (q, c)) in p.iter().zip(c).enumerate() {
+                let Some(c) = c else { continue };
+                if q.is_none() {
+                    return Err(err(format!(
+                        "branch `{b}`, frame {f}: a covariance is given but the pose is missing"
+                    )));
+                }
+                check_covariance(c).map_err(|m| err(format!("branch `{b}`, frame {f}: {m}")))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The covariance of branch `b`'s pose at frame `f`, when one is given.
+    pub fn covariance(&self, b: usize, f: usize) -> Option<&PoseCovariance> {
+        self.covariances.get(b)?.get(f)?.as_ref()
+    }
+}
+
+#[cfg(test)]
+mod covariance_tests {
+    use super::*;
+    use crate::io::{task_from_json, task_to_json};
+    use std::path::Path;
+
+    /// A symmetric positive-definite matrix with off-diagonal terms (rad², rad·mm, mm²).
+    fn spd() -> PoseCovariance {
+        let mut c = [[0.0; 6]; 6];
+        for (i, row) in c.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if i == j {
+                    1e-4 * (i + 1) as f64
+                } else {
+                    1e-6 * ((i + j) as f64)
+                };
+            }
+        }
+        c
+    }
+
+    fn task() -> Task {
+        let q = DualQuat::identity();
+        let mut t = Task::from_poses(vec!["index".into(), "middle".into()], vec![vec![q; 3]; 2]);
+        t.poses[1][2] = None;
+        t.covariances = vec![
+            vec![Some(spd()), None, Some(spd())],
+            vec![None, Some(spd()), None],
+        ];
+        t
+    }
+
+    #[test]
+    fn covariances_round_trip_through_json() {
+        let t = task();
+        t.validate("t").expect("valid");
+        let text = task_to_json(&t);
+        assert!(text.contains("\"covariances\""));
+        let back = task_from_json(&text, Path::new("t.json")).expect("read");
+        assert_eq!(back.covariances, t.covariances);
+        assert_eq!(back.covariance(0, 2), Some(&spd()));
+        assert_eq!(back.covariance(1, 0), None);
+    }
+
+    #[test]
+    fn absent_covariances_are_not_written_and_old_files_read() {
+        let mut t = task();
+        t.covariances.clear();
+        let text = task_to_json(&t);
+        assert!(!text.contains("covariances"));
+        let back = task_from_json(&text, Path::new("t.json")).expect("read");
+        assert!(back.covariances.is_empty());
+        assert_eq!(back.covariance(0, 0), None);
+    }
+
+    fn refused(t: &Task) -> String {
+        t.validate("t.json")
+            .expect_err("must be refused")
+            .to_string()
+    }
+
+    #[test]
+    fn bad_covariances_are_refused_with_branch_and_frame() {
+        let mut t = task();
+        t.covariances.pop();
+        assert!(
+            refused(&t).contains("covariances for 1 branches"),
+            "{}",
+            refused(&t)
+        );
+
+        let mut t = task();
+        t.covariances[1].pop();
+        assert!(refused(&t).contains("branch `middle` has 2 covariances for 3 frames"));
+
+        let mut t = task();
+        t.covariances[1][2] = Some(spd());
+        let m = refused(&t);
+        assert!(
+            m.contains("branch `middle`, frame 2") && m.contains("pose is missing"),
+            "{m}"
+        );
+
+        let mut t = task();
+        t.covariances[0][2].as_mut().expect("present")[1][4] = f64::NAN;
+        let m = refused(&t);
+        assert!(
+            m.contains("branch `index`, frame 2") && m.contains("not finite"),
+            "{m}"
+        );
+
+        let mut t = task();
+        t.covariances[0][0].as_mut().expect("present")[0][5] += 1e-5;
+        let m = refused(&t);
+        assert!(
+            m.contains("branch `index`, frame 0") && m.contains("not symmetric"),
+            "{m}"
+        );
+
+        // Symmetric with a positive diagonal, but indefinite: a correlation above 1.
+        let mut t = task();
+        {
+            let c = t.covariances[1][1].as_mut().expect("present");
+            c[0][3] = 1e-3;
+            c[3][0] = 1e-3;
+        }
+        let m = refused(&t);
+        assert!(
+            m.contains("branch `middle`, frame 1") && m.contains("positive definite"),
+            "{m}"
+        );
+
+        let mut t = task();
+        t.covariances[0][0].as_mut().expect("present")[2][2] = 0.0;
+        assert!(refused(&t).contains("not positive"));
+    }
+
+    #[test]
+    fn symmetry_tolerance_admits_decimal_rounding() {
+        let mut c = spd();
+        c[0][1] *= 1.0 + 1e-14;
+        assert!(check_covariance(&c).is_ok());
+    }
+
+    #[test]
+    fn a_malformed_covariance_row_is_a_json_error() {
+        let t = task();
+        let text = task_to_json(&t).replacen("0.0001,", "", 1);
+        assert!(task_from_json(&text, Path::new("t.json")).is_err());
     }
 }

@@ -296,6 +296,7 @@ pub fn track(
         pose_frame: PoseFrame::Camera,
         frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
         poses,
+        covariances: Vec::new(),
         truth: None,
     };
     Ok(PyTracking {

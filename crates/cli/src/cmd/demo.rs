@@ -412,6 +412,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
                             .collect()
                     })
                     .collect(),
+                covariances: Vec::new(),
                 truth: None,
             };
             io::write_task_json(&fd.join("truth.json"), &all)?;
@@ -597,6 +598,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         pose_frame: PoseFrame::Camera,
         frame_names: names_frames.clone(),
         poses,
+        covariances: Vec::new(),
         truth: None,
     };
     // Solve from the nominal hand.

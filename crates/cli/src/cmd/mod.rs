@@ -63,6 +63,11 @@ pub fn select_fingers(
     Ok(handsynth_kinematics::Task {
         branches: idx.iter().map(|&k| task.branches[k].clone()).collect(),
         poses: idx.iter().map(|&k| task.poses[k].clone()).collect(),
+        covariances: if task.covariances.is_empty() {
+            Vec::new()
+        } else {
+            idx.iter().map(|&k| task.covariances[k].clone()).collect()
+        },
         truth: None,
         ..task
     })

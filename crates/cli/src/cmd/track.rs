@@ -211,6 +211,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         pose_frame: PoseFrame::Camera,
         frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
         poses,
+        covariances: Vec::new(),
         truth: None,
     };
     let observed: usize = task.poses.iter().flatten().filter(|p| p.is_some()).count();
