@@ -149,6 +149,43 @@ pub struct Outcome {
     pub median_pose_error: (f64, f64),
     /// The GA's result (with --ga): its per-axis errors (no predicted std devs) and summary.
     pub ga: Option<(Vec<AxisRow>, super::solve_ga::GaResult)>,
+    /// The nominal hand's per-axis errors, placed as the solver's initialisation placed it
+    /// (the reference a fit should beat; no std devs).
+    pub nominal_axes: Vec<AxisRow>,
+    /// Link lengths of the nominal, true and fitted hands.
+    pub dimensions: Dimensions,
+}
+
+/// Link lengths (mm) of the three hands, segment by segment (see [`link_lengths`]).
+pub struct Dimensions {
+    /// The nominal hand's.
+    pub nominal: Vec<(String, f64)>,
+    /// The subject's (truth).
+    pub truth: Vec<(String, f64)>,
+    /// The fitted model's.
+    pub fitted: Vec<(String, f64)>,
+}
+
+impl Dimensions {
+    /// `(segment, nominal, truth, fitted)` for every segment of the truth (NaN where a hand
+    /// lacks it).
+    pub fn rows(&self) -> Vec<(String, f64, f64, f64)> {
+        let get = |v: &[(String, f64)], l: &str| {
+            v.iter().find(|(x, _)| x == l).map_or(f64::NAN, |(_, d)| *d)
+        };
+        self.truth
+            .iter()
+            .map(|(l, t)| (l.clone(), get(&self.nominal, l), *t, get(&self.fitted, l)))
+            .collect()
+    }
+}
+
+/// Where an LM run starts in the convergence curve.
+struct RunMark {
+    /// Index into the curve.
+    at: usize,
+    attempt: usize,
+    run: usize,
 }
 
 /// One axis's error and predicted standard deviation.
@@ -174,6 +211,100 @@ impl Outcome {
     pub fn max_position(&self) -> f64 {
         self.axes.iter().map(|a| a.position).fold(0.0, f64::max)
     }
+    /// The nominal hand's largest direction (rad) and position (mm) errors.
+    pub fn nominal_max(&self) -> (f64, f64) {
+        let a = &self.nominal_axes;
+        (
+            a.iter().map(|r| r.direction).fold(0.0, f64::max),
+            a.iter().map(|r| r.position).fold(0.0, f64::max),
+        )
+    }
+}
+
+/// One hand drawn in the camera frame at the task's first frame: per branch the polyline
+/// through its joints' points ([`chain_points`]) to the nail, and a 20 mm segment along each
+/// joint axis at its point.
+struct HandDrawing {
+    label: &'static str,
+    rgb: (u8, u8, u8),
+    chains: Vec<Vec<Vector3<f64>>>,
+    axes: Vec<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl HandDrawing {
+    fn new(
+        label: &'static str,
+        model: &TreeModel,
+        q: &[f64],
+        base: &DualQuat,
+        rgb: (u8, u8, u8),
+    ) -> Self {
+        let lines = axes_at(model, q);
+        let mut chains = Vec::new();
+        let mut axes = Vec::new();
+        for (k, pts) in chain_points(model, q).into_iter().enumerate() {
+            for (c, &i) in model.chain_indices(k).iter().enumerate() {
+                // The common joints once (from the first branch).
+                if k == 0 || c >= model.common.len() {
+                    let d = base.transform_vector(lines[i].direction()) * 10.0;
+                    let p = base.transform_point(&pts[c]);
+                    axes.push((p - d, p + d));
+                }
+            }
+            chains.push(pts.iter().map(|p| base.transform_point(p)).collect());
+        }
+        Self {
+            label,
+            rgb,
+            chains,
+            axes,
+        }
+    }
+}
+
+/// Per branch, the points of its chain's joints then its nail, at configuration `q`: from the
+/// nail inwards, each joint's point is the foot of the perpendicular from the next point to
+/// the joint's axis. Unlike the common normal of two consecutive axes (which runs off to
+/// infinity as they become parallel, as flexion axes nearly are), this is well defined for
+/// any axes, and the distances between consecutive points do not depend on `q` (a joint's
+/// point stays put when the chain turns about its axis, and the next point turns with it).
+fn chain_points(model: &TreeModel, q: &[f64]) -> Vec<Vec<Vector3<f64>>> {
+    let axes = axes_at(model, q);
+    let nails = fk_all(model, q);
+    (0..model.n_branches())
+        .map(|k| {
+            let chain = model.chain_indices(k);
+            let mut pts = vec![nails[k].translation(); chain.len() + 1];
+            for c in (0..chain.len()).rev() {
+                pts[c] = axes[chain[c]].closest_point(&pts[c + 1]);
+            }
+            pts
+        })
+        .collect()
+}
+
+/// A model's link lengths, mm: for every branch, the distance between consecutive points of
+/// [`chain_points`] (joint to joint, the last joint to the nail). The common chain's (the
+/// wrist's) segments are listed once, from the first branch; each label is `FROM -> TO` with
+/// qualified joint names.
+pub fn link_lengths(model: &TreeModel, q: &[f64]) -> Vec<(String, f64)> {
+    let names = model.qualified_joint_names();
+    let mut out: Vec<(String, f64)> = Vec::new();
+    for (k, pts) in chain_points(model, q).into_iter().enumerate() {
+        let b = &model.branches[k];
+        let chain = model.chain_indices(k);
+        for (c, &i) in chain.iter().enumerate() {
+            let to = match chain.get(c + 1) {
+                Some(&j) => names[j].clone(),
+                None => format!("{}/nail", b.name),
+            };
+            let label = format!("{} -> {}", names[i], to);
+            if !out.iter().any(|(l, _)| *l == label) {
+                out.push((label, (pts[c + 1] - pts[c]).norm()));
+            }
+        }
+    }
+    out
 }
 
 /// Runs the command.
@@ -604,6 +735,10 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
     // Solve from the nominal hand.
     let solve_start = Instant::now();
     let mut curve: Vec<(f64, f64)> = Vec::new();
+    // Where each LM run of the prior schedule (and each attempt) starts in the curve: the
+    // cost jumps up there because the prior is relaxed or the attempt restarts, not because
+    // the solver diverges.
+    let mut marks: Vec<RunMark> = Vec::new();
     // Tracked poses carry the tracker's noise (about 0.5 mm here): hopping between axis
     // minima only refits that noise (measured on this demo: 9.4 s -> 60 s, RMS 0.051 ->
     // 0.032 mm, the axes no closer to the truth). The angle hops stay on. Noisy poses never
@@ -617,6 +752,16 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         solve_opts.restarts = r;
     }
     let sol = solve(&task, &nominal, &solve_opts, &mut |p| {
+        if marks
+            .last()
+            .is_none_or(|m| (m.attempt, m.run) != (p.attempt, p.run))
+        {
+            marks.push(RunMark {
+                at: curve.len(),
+                attempt: p.attempt,
+                run: p.run,
+            });
+        }
         curve.push((
             solve_start.elapsed().as_secs_f64(),
             p.iteration.cost.max(1e-300),
@@ -636,6 +781,63 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         bail!("the fitted model's joints differ from the subject's");
     }
     let errs = axis_errors(&names, &lines, &points, &truth_axes);
+    // The nominal hand as the solver started from it (its base and frame-1 angles from the
+    // initialisation): the reference the fit should beat.
+    let nom_model = &sol.problem.model;
+    let nom_q = sol
+        .initial
+        .angles
+        .first()
+        .cloned()
+        .unwrap_or_else(|| vec![0.0; nom_model.dof()]);
+    let nom_base = sol.initial.base;
+    let nom_lines: Vec<Line> = axes_at(nom_model, &nom_q)
+        .iter()
+        .map(|l| nom_base.transform_line(l))
+        .collect();
+    let nom_points: Vec<Vector3<f64>> = anchors(nom_model, &nom_q)
+        .iter()
+        .map(|p| nom_base.transform_point(p))
+        .collect();
+    let nominal_axes: Vec<AxisRow> = axis_errors(&names, &nom_lines, &nom_points, &truth_axes)
+        .into_iter()
+        .map(|e| AxisRow {
+            joint: e.joint,
+            direction: e.direction,
+            position: e.position,
+            direction_std: None,
+            position_std: None,
+        })
+        .collect();
+    let zeros = vec![0.0; sol.model.dof()];
+    let drawings = [
+        HandDrawing::new(
+            "nominal (the solver's start)",
+            nom_model,
+            &nom_q,
+            &nom_base,
+            (150, 150, 150),
+        ),
+        HandDrawing::new(
+            "truth",
+            &subject,
+            &angles[keep[0]],
+            &cam_from_model,
+            (0, 150, 0),
+        ),
+        HandDrawing::new(
+            "fitted",
+            &sol.model,
+            &zeros,
+            &DualQuat::identity(),
+            (30, 60, 220),
+        ),
+    ];
+    let dimensions = Dimensions {
+        nominal: link_lengths(&nominal, &nominal.joints().map(|_| 0.0).collect::<Vec<_>>()),
+        truth: link_lengths(&subject, &angles[keep[0]]),
+        fitted: link_lengths(&sol.model, &zeros),
+    };
     let id = &sol.identifiability;
     let axes: Vec<AxisRow> = errs
         .iter()
@@ -655,6 +857,8 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         rms: sol.rms,
         median_pose_error,
         ga: None,
+        nominal_axes,
+        dimensions,
     };
     if write {
         let d = &a.output;
@@ -723,7 +927,15 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         }
         w("errors.csv", &csv)?;
         let mut warn = Vec::new();
-        if let Err(e) = plot_convergence(&d.join("convergence.png"), &curve) {
+        let mut dims_csv = String::from("segment,nominal_mm,truth_mm,fitted_mm\n");
+        for (label, n, t, f) in outcome.dimensions.rows() {
+            let _ = writeln!(dims_csv, "{label},{n:.4},{t:.4},{f:.4}");
+        }
+        w("dimensions.csv", &dims_csv)?;
+        if let Err(e) = plot_hand(&d.join("hand.png"), &drawings) {
+            warn.push(format!("hand.png: {e}"));
+        }
+        if let Err(e) = plot_convergence(&d.join("convergence.png"), &curve, &marks) {
             warn.push(format!("convergence.png: {e}"));
         }
         if let Err(e) = plot_axes(&d.join("axis_errors.png"), &outcome.axes) {
@@ -848,7 +1060,112 @@ fn run_ga(
     Ok((rows, g))
 }
 
-fn plot_convergence(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
+/// The three hands in two orthographic views of the camera frame: as the camera sees them
+/// (x right, y down) and from above (x right, depth z up), each with a legend. The views
+/// frame the first two hands (nominal and truth); what the last (the fit) has outside them is
+/// cut at the border, and the caption says how many of its points are.
+fn plot_hand(path: &Path, hands: &[HandDrawing]) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let root = BitMapBackend::new(path, (1100, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (l, r) = root.split_horizontally(550);
+    let framed: Vec<Vector3<f64>> = hands
+        .iter()
+        .take(hands.len().saturating_sub(1).max(1))
+        .flat_map(|h| h.chains.iter().flatten().copied())
+        .filter(|p| p.iter().all(|x| x.is_finite()))
+        .collect();
+    if framed.is_empty() {
+        bail!("no finite point to draw");
+    }
+    type Proj = fn(&Vector3<f64>) -> (f64, f64);
+    let views: [(&DrawingArea<_, _>, &str, Proj, &str, &str); 2] = [
+        (
+            &l,
+            "as the camera sees it (frame 1)",
+            |p| (p.x, -p.y),
+            "x, mm",
+            "-y (up), mm",
+        ),
+        (&r, "from above", |p| (p.x, p.z), "x, mm", "z (depth), mm"),
+    ];
+    for (area, title, proj, xd, yd) in views {
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for p in &framed {
+            let (x, y) = proj(p);
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        // Equal scales on both axes, with a margin.
+        let half = 0.5 * (x1 - x0).max(y1 - y0) + 25.0;
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let outside = hands.last().map_or(0, |h| {
+            h.chains
+                .iter()
+                .flatten()
+                .filter(|p| {
+                    let (x, y) = proj(p);
+                    !((x - cx).abs() <= half && (y - cy).abs() <= half)
+                })
+                .count()
+        });
+        let title = if outside > 0 {
+            format!("{title}; {outside} fitted points outside, cut")
+        } else {
+            title.to_string()
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)?;
+        chart.configure_mesh().x_desc(xd).y_desc(yd).draw()?;
+        for h in hands {
+            let c = RGBColor(h.rgb.0, h.rgb.1, h.rgb.2);
+            let mut first = true;
+            for chain in &h.chains {
+                let s = chart
+                    .draw_series(LineSeries::new(chain.iter().map(proj), c.stroke_width(2)))?;
+                if first {
+                    s.label(format!("{}: links to the nail (dot)", h.label))
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                        });
+                    first = false;
+                }
+                if let Some(n) = chain.last() {
+                    chart.draw_series(std::iter::once(Circle::new(proj(n), 4, c.filled())))?;
+                }
+            }
+            chart.draw_series(
+                h.axes
+                    .iter()
+                    .map(|(a, b)| PathElement::new(vec![proj(a), proj(b)], c.stroke_width(1))),
+            )?;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                Vec::<(f64, f64)>::new(),
+                BLACK.stroke_width(1),
+            )))?
+            .label("thin segments: rotation axes (20 mm)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn plot_convergence(path: &Path, curve: &[(f64, f64)], marks: &[RunMark]) -> anyhow::Result<()> {
     use plotters::prelude::*;
     let root = BitMapBackend::new(path, (800, 400)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -873,10 +1190,53 @@ fn plot_convergence(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
         .build_cartesian_2d(0.0..n, lo..hi)?;
     chart
         .configure_mesh()
-        .x_desc("iteration")
+        .x_desc("iteration (all runs in order)")
         .y_desc("log10 cost")
         .draw()?;
-    chart.draw_series(LineSeries::new(pts, &BLUE))?;
+    // The prior schedule's runs and each new attempt start with a jump of the cost (a weaker
+    // prior, other start angles): marked so that the jumps do not read as divergence.
+    let orange = RGBColor(230, 140, 0);
+    let mut labelled = (false, false);
+    for m in marks.iter().filter(|m| m.at > 0) {
+        let x = m.at as f64;
+        let new_attempt = marks
+            .iter()
+            .take_while(|o| o.at < m.at)
+            .last()
+            .is_some_and(|o| o.attempt != m.attempt);
+        let style = if new_attempt {
+            RED.stroke_width(2)
+        } else {
+            orange.stroke_width(2)
+        };
+        let s = chart.draw_series(std::iter::once(PathElement::new(
+            vec![(x, lo), (x, hi)],
+            style,
+        )))?;
+        if new_attempt && !labelled.1 {
+            s.label("start of a new attempt (restart)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            labelled.1 = true;
+        } else if !new_attempt && !labelled.0 {
+            s.label("start of the next run of the prior schedule")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            labelled.0 = true;
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(pts, &BLUE))?
+        .label(format!(
+            "cost of each LM iteration ({} runs in {} attempt(s))",
+            marks.len(),
+            marks.iter().map(|m| m.attempt).max().map_or(0, |a| a + 1)
+        ))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
     root.present()?;
     Ok(())
 }
@@ -923,17 +1283,32 @@ fn plot_axes(path: &Path, axes: &[AxisRow]) -> anyhow::Result<()> {
             .x_desc("joint (wrist FE, AA, PS, then index, middle, third, fourth, thumb)")
             .y_desc(unit)
             .draw()?;
-        chart.draw_series(LineSeries::new([(-0.5, 1.0), (n - 0.5, 1.0)], &RED))?;
-        chart.draw_series(
-            vals.iter()
-                .enumerate()
-                .map(|(i, (e, _))| Circle::new((i as f64, *e), 4, BLUE.filled())),
-        )?;
-        chart.draw_series(
-            vals.iter()
-                .enumerate()
-                .filter_map(|(i, (_, s))| s.map(|s| Cross::new((i as f64, s), 5, BLACK))),
-        )?;
+        chart
+            .draw_series(LineSeries::new([(-0.5, 1.0), (n - 0.5, 1.0)], &RED))?
+            .label(format!("target: 1 {unit}"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        chart
+            .draw_series(
+                vals.iter()
+                    .enumerate()
+                    .map(|(i, (e, _))| Circle::new((i as f64, *e), 4, BLUE.filled())),
+            )?
+            .label("error against the truth")
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, BLUE.filled()));
+        chart
+            .draw_series(
+                vals.iter()
+                    .enumerate()
+                    .filter_map(|(i, (_, s))| s.map(|s| Cross::new((i as f64, s), 5, BLACK))),
+            )?
+            .label("predicted standard deviation")
+            .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
     }
     root.present()?;
     Ok(())
@@ -962,7 +1337,16 @@ fn plot_pose_errors(path: &Path, keep: &[usize], err: &[(f64, f64)]) -> anyhow::
             .y_label_area_size(50)
             .build_cartesian_2d(0.0..xmax, 0.0..hi)?;
         chart.configure_mesh().x_desc("frame").draw()?;
-        chart.draw_series(v.iter().map(|p| Circle::new(*p, 3, BLUE.filled())))?;
+        chart
+            .draw_series(v.iter().map(|p| Circle::new(*p, 3, BLUE.filled())))?
+            .label("a selected frame: mean over its tracked nails")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
     }
     root.present()?;
     Ok(())
@@ -1034,6 +1418,59 @@ near the joint, against the true axis in the camera frame at the task's first fr
         cond = condition,
         verdict = if ok { "reached" } else { "NOT reached" },
     );
+    let (nd, np) = o.nominal_max();
+    let nd = nd.to_degrees();
+    let worse = md > nd || mp > np;
+    let _ = write!(
+        h,
+        "<h2>What accuracy to expect</h2>\n\
+<p>This run: the fitted axes are off the truth by up to <b>{md:.2} deg and {mp:.1} mm</b>; the \
+un-personalised nominal hand, placed where the solver's initialisation put it, is off by up to \
+<b>{nd:.2} deg and {np:.1} mm</b>. {verdict}</p>\n\
+<p>What the solver achieves on measured poses depends on how good the poses are. On exact nail \
+poses it recovers a subject's axes exactly (40 of 40 generic subjects at 50 frames, \
+BENCHMARKS.md). On poses with independent noise of 0.2 mm and 0.2 deg the least-squares fit's \
+RMS axis errors are 0.455 rad and 63 mm at 50 frames, and the maximum a posteriori fit of \
+<code>handsynth solve --posterior</code> 0.047 rad and 3.2 mm (BENCHMARKS.md). The tracked \
+poses here are off the truth by a median {pe0:.2} deg and {pe1:.2} mm, with shared, systematic \
+errors (and, in this rendering, nails that overlap and get swapped: the renderer draws no \
+occlusion), and the demo's least-squares fit bends the hand to them. <b>At present the demo's \
+fit from tracked poses is not a reliable personalised model: expect it to be worse than the \
+nominal hand.</b> Robust synthesis that is never worse than the nominal hand is issue 22's \
+work; tracking that does not swap nails, issue 21's.</p>\n",
+        verdict = if worse {
+            "The fit is WORSE than the nominal hand it started from."
+        } else {
+            "The fit is closer to the truth than the nominal hand."
+        },
+        pe0 = o.median_pose_error.0,
+        pe1 = o.median_pose_error.1,
+    );
+    let _ = write!(
+        h,
+        "<h2>The fitted hand</h2>\n<p>The nominal (grey), true (green) and fitted (blue) hands at \
+the task's first frame, in the camera frame: each finger as the polyline through its joints' \
+points (those of the dimensions below) to the nail (dot), each joint axis as a short \
+segment. Left: as the camera sees them; right: from above.</p>\n{}\n\
+<h2>Dimensions</h2>\n<p>Link lengths, mm, finger by finger from the wrist out: the distance \
+between consecutive joint points of a chain and from the last to the nail, where each joint's \
+point is the foot of the perpendicular from the next point (from the nail inwards) to its \
+axis, so that the lengths do not depend on the pose (the wrist's segments once, along the \
+index finger's chain). Also in <code>dimensions.csv</code>.</p>\n<table><tr><th>segment</th><th>nominal</th><th>truth</th>\
+<th>fitted</th><th>fitted &minus; truth</th></tr>\n",
+        img(dir, "hand.png", "nominal, true and fitted hands"),
+    );
+    for (label, n, t, f) in o.dimensions.rows() {
+        let bad = (f - t).abs() > 1.0;
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{n:.1}</td><td>{t:.1}</td><td>{f:.1}</td><td{}>{:+.1}</td></tr>",
+            esc(&label),
+            if bad { " class=\"bad\"" } else { "" },
+            f - t
+        );
+    }
+    h.push_str("</table>\n");
     let _ = write!(
         h,
         "<h2>Per-axis error and predicted standard deviation</h2>\n{}\n\

@@ -28,7 +28,7 @@ pub enum Format {
 #[derive(clap::Args, Debug)]
 #[command(
     long_about = "Tracks the five nail markers through an image sequence (thesis §3.5) and writes \
-the pose of every finger's nail in every frame as a task for `handsynth synth`.\n\n\
+the pose of every finger's nail in every frame as a task for `handsynth solve`.\n\n\
 IMAGES is a folder, a glob pattern (quote it) or one file; frames are read in natural order \
 (frame2 before frame10). The fingers are labelled in the first frame with five markers from the \
 hand's layout, at any rotation in the image (sorted by angle around their centroid the nails \
