@@ -17,6 +17,8 @@
 //! Numbers round-trip exactly (shortest representation, correctly rounded parsing).
 
 pub mod braces;
+pub mod geometry;
+pub mod mjcf;
 pub mod thesis;
 pub mod urdf;
 

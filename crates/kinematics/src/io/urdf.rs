@@ -4,26 +4,32 @@
 //! # Export ([`model_to_urdf`])
 //! * URDF is in SI units: lengths are written in **metres** (the model's mm / 1000), angles in
 //!   radians.
-//! * Links: `base`, then one link per joint named like the joint, and one fixed `<branch>/nail`
-//!   link per branch at the tool pose. Joints are named `common/<joint>` and
-//!   `<branch>/<joint>` (as [`TreeModel::qualified_joint_names`]).
-//! * Every link frame has the base's orientation in the reference configuration and its origin
-//!   at its joint's axis point (the point nearest the previous joint's point, the first nearest
-//!   the base origin); the joint's `<axis>` is the axis direction. Forward kinematics of the
-//!   URDF equals the model's product of exponentials.
+//! * Links and joints are the bodies of [`geometry::model_bodies`], with ROS-safe names
+//!   (`[A-Za-z0-9_]`, no `/`, which ROS tf discourages): link `base`, then one link per joint
+//!   named like its joint, `common_<joint>` and `<branch>_<joint>` (the qualified names of
+//!   [`TreeModel::qualified_joint_names`] with every other character, such as `-` and `/`,
+//!   turned into `_`: `index/MCP-FE` is `index_MCP_FE`), and one link per branch,
+//!   `<branch>_nail`, on a fixed joint of the same name at the nail pose.
+//! * Every joint link's frame has the base's orientation in the reference configuration and
+//!   its origin at its joint's axis point (the point nearest the previous joint's point, the
+//!   first nearest the base origin); the joint's `<axis>` is the axis direction. Forward
+//!   kinematics of the URDF equals the model's product of exponentials. Numbers are written in
+//!   their shortest round-trip form, so readers get the same doubles.
 //! * Limits are the joint limits. URDF requires `effort` and `velocity` on revolute joints:
 //!   we write 1 (N·m, rad/s) as placeholders without physical meaning.
-//! * `urdf-rs` writes a zero-mass inertial into links without one, which simulators (pybullet,
-//!   Gazebo) warn about; we write a small explicit inertial instead: 1 g, inertia
-//!   1e-9 kg·m² about each axis.
+//! * Geometry (`<visual>` and `<collision>` alike): the capsules, palm box and nail marker
+//!   boxes of [`geometry`]. URDF has no capsule, so each is a cylinder with a sphere at each
+//!   end; materials `skin`, `palm`, `marker`. `<inertial>`: mass, centre and inertia tensor of
+//!   that geometry at 1100 kg/m³ (the exact capsules; see [`geometry`]).
 //!
 //! # Import ([`model_from_urdf`])
 //! Any URDF whose joints form a common chain followed by serial branches: from the root link
 //! the chain is common while each link has one child joint; at the first link with several,
 //! each child subtree is a branch and must not split again. `revolute` and `continuous` joints
 //! become joints (continuous ones with limits `[−π, π]`); `fixed` joints are folded into the
-//! transforms; the leaf link of each branch is its tool (named after it, a `/nail` suffix
-//! removed). A URDF that never splits is one branch with an empty common chain. Prismatic,
+//! transforms; the leaf link of each branch is its tool (named after it, a `_nail` or `/nail`
+//! suffix removed; joint names lose a `common_`/`<branch>_` or `common/`/`<branch>/` prefix, so a
+//! file written here reads back with `-` in joint names as `_`). A URDF that never splits is one branch with an empty common chain. Prismatic,
 //! floating, planar and spherical joints, and `mimic` couplings, are refused: the model has no
 //! place for them.
 
@@ -33,6 +39,7 @@ use std::path::Path;
 use handsynth_dualquat::{DualQuat, Line};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
+use super::geometry;
 use crate::{Branch, Error, Joint, TreeModel};
 
 /// Metres per model unit (mm).
@@ -57,23 +64,107 @@ fn pose(xyz_mm: &Vector3<f64>, rot: &UnitQuaternion<f64>) -> urdf_rs::Pose {
     }
 }
 
-fn link(name: String) -> urdf_rs::Link {
+fn m3(v: &Vector3<f64>) -> urdf_rs::Vec3 {
+    urdf_rs::Vec3([v.x * M_PER_MM, v.y * M_PER_MM, v.z * M_PER_MM])
+}
+
+/// The URDF shapes of one solid: a capsule as a cylinder and two spheres.
+fn urdf_shapes(s: &geometry::Solid) -> Vec<(urdf_rs::Pose, urdf_rs::Geometry)> {
+    use geometry::Shape;
+    let at = |c: &Vector3<f64>| urdf_rs::Pose {
+        xyz: m3(c),
+        rpy: urdf_rs::Vec3([0.0; 3]),
+    };
+    let sphere = |r: f64| urdf_rs::Geometry::Sphere {
+        radius: r * M_PER_MM,
+    };
+    match &s.shape {
+        Shape::Sphere { center, radius } => vec![(at(center), sphere(*radius))],
+        Shape::Capsule { from, to, radius } => {
+            let d = to - from;
+            // Cylinders are along their frame's z.
+            let rot = UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI)
+            });
+            vec![
+                (
+                    pose(&(0.5 * (from + to)), &rot),
+                    urdf_rs::Geometry::Cylinder {
+                        radius: radius * M_PER_MM,
+                        length: d.norm() * M_PER_MM,
+                    },
+                ),
+                (at(from), sphere(*radius)),
+                (at(to), sphere(*radius)),
+            ]
+        }
+        Shape::Box {
+            center,
+            rotation,
+            half,
+        } => vec![(
+            pose(center, rotation),
+            urdf_rs::Geometry::Box {
+                size: urdf_rs::Vec3([
+                    2.0 * half.x * M_PER_MM,
+                    2.0 * half.y * M_PER_MM,
+                    2.0 * half.z * M_PER_MM,
+                ]),
+            },
+        )],
+    }
+}
+
+fn material_name(p: geometry::Part) -> &'static str {
+    match p {
+        geometry::Part::Bone => "skin",
+        geometry::Part::Palm => "palm",
+        geometry::Part::Marker => "marker",
+    }
+}
+
+fn link(b: &geometry::Body) -> urdf_rs::Link {
+    let i = &b.inertial;
+    let mut visual = Vec::new();
+    let mut collision = Vec::new();
+    for s in &b.solids {
+        for (origin, geometry) in urdf_shapes(s) {
+            visual.push(urdf_rs::Visual {
+                name: None,
+                origin: origin.clone(),
+                geometry: geometry.clone(),
+                material: Some(urdf_rs::Material {
+                    name: material_name(s.part).into(),
+                    color: None,
+                    texture: None,
+                }),
+            });
+            collision.push(urdf_rs::Collision {
+                name: None,
+                origin,
+                geometry,
+            });
+        }
+    }
     urdf_rs::Link {
-        name,
+        name: b.name.clone(),
         inertial: urdf_rs::Inertial {
-            origin: urdf_rs::Pose::default(),
-            mass: urdf_rs::Mass { value: 1e-3 },
+            origin: urdf_rs::Pose {
+                xyz: m3(&i.com),
+                rpy: urdf_rs::Vec3([0.0; 3]),
+            },
+            mass: urdf_rs::Mass { value: i.mass },
             inertia: urdf_rs::Inertia {
-                ixx: 1e-9,
-                ixy: 0.0,
-                ixz: 0.0,
-                iyy: 1e-9,
-                iyz: 0.0,
-                izz: 1e-9,
+                ixx: i.inertia[(0, 0)],
+                ixy: i.inertia[(0, 1)],
+                ixz: i.inertia[(0, 2)],
+                iyy: i.inertia[(1, 1)],
+                iyz: i.inertia[(1, 2)],
+                izz: i.inertia[(2, 2)],
             },
         },
-        visual: Vec::new(),
-        collision: Vec::new(),
+        visual,
+        collision,
     }
 }
 
@@ -113,65 +204,66 @@ fn joint(
     }
 }
 
-/// The model as a URDF document (see the module docs).
+fn color(name: &str, rgba: [f64; 4]) -> urdf_rs::Material {
+    urdf_rs::Material {
+        name: name.into(),
+        color: Some(urdf_rs::Color {
+            rgba: urdf_rs::Vec4(rgba),
+        }),
+        texture: None,
+    }
+}
+
+/// The model as a URDF document with the default geometry (see the module docs).
 pub fn model_to_urdf(model: &TreeModel) -> Result<String, Error> {
-    let mut links = vec![link("base".into())];
-    let mut joints = Vec::new();
-    let id = UnitQuaternion::identity();
-    // Appends a chain hanging from (link name, link origin); returns the last.
-    let mut chain = |prefix: &str,
-                     js: &[Joint],
-                     start: (String, Vector3<f64>),
-                     links: &mut Vec<urdf_rs::Link>|
-     -> (String, Vector3<f64>) {
-        let (mut parent, mut prev) = start;
-        for j in js {
-            let p = j.axis.closest_point(&prev);
-            let name = format!("{prefix}/{}", j.name);
-            links.push(link(name.clone()));
-            joints.push(joint(
-                name.clone(),
-                urdf_rs::JointType::Revolute,
-                &parent,
-                &name,
-                pose(&(p - prev), &id),
-                *j.axis.direction(),
-                (j.lower, j.upper),
-            ));
-            parent = name;
-            prev = p;
-        }
-        (parent, prev)
-    };
-    let common_end = chain(
-        "common",
-        &model.common,
-        ("base".into(), Vector3::zeros()),
-        &mut links,
-    );
-    let mut ends = Vec::new();
-    for b in &model.branches {
-        ends.push(chain(&b.name, &b.joints, common_end.clone(), &mut links));
-    }
-    for (b, (parent, prev)) in model.branches.iter().zip(ends) {
-        let name = format!("{}/nail", b.name);
-        links.push(link(name.clone()));
-        joints.push(joint(
-            format!("{}/nail", b.name),
-            urdf_rs::JointType::Fixed,
-            &parent,
-            &name,
-            pose(&(b.tool.translation() - prev), &b.tool.rotation()),
-            Vector3::x(),
-            (0.0, 0.0),
-        ));
-    }
+    model_to_urdf_with(model, &geometry::GeometryOptions::default())
+}
+
+/// The model as a URDF document with the given geometry options (see the module docs).
+pub fn model_to_urdf_with(
+    model: &TreeModel,
+    opts: &geometry::GeometryOptions,
+) -> Result<String, Error> {
+    let bodies = geometry::model_bodies(model, opts)?;
+    let links = bodies.iter().map(link).collect();
+    let joints = bodies
+        .iter()
+        .filter_map(|b| {
+            let parent = &bodies[b.parent?];
+            let rel = b.pose_in_parent(&bodies);
+            let origin = pose(&rel.translation(), &rel.rotation());
+            Some(match &b.hinge {
+                Some(h) => joint(
+                    b.name.clone(),
+                    urdf_rs::JointType::Revolute,
+                    &parent.name,
+                    &b.name,
+                    origin,
+                    h.axis,
+                    (h.lower, h.upper),
+                ),
+                None => joint(
+                    b.name.clone(),
+                    urdf_rs::JointType::Fixed,
+                    &parent.name,
+                    &b.name,
+                    origin,
+                    Vector3::x(),
+                    (0.0, 0.0),
+                ),
+            })
+        })
+        .collect();
     let robot = urdf_rs::Robot {
         name: model.name.clone(),
         version: None,
         links,
         joints,
-        materials: Vec::new(),
+        materials: vec![
+            color("skin", [0.87, 0.69, 0.58, 1.0]),
+            color("palm", [0.80, 0.60, 0.50, 1.0]),
+            color("marker", [1.0, 1.0, 1.0, 1.0]),
+        ],
     };
     urdf_rs::write_to_string(&robot).map_err(|e| Error::InvalidModel(format!("URDF writer: {e}")))
 }
@@ -316,15 +408,24 @@ pub fn model_from_urdf(text: &str, path: &Path) -> Result<TreeModel, Error> {
         });
     }
     // Names: strip the chain prefix our export writes.
+    // Both the current `common_FE` and the older `common/FE` forms.
     for j in &mut common {
-        if let Some(s) = j.name.strip_prefix("common/") {
+        if let Some(s) = j
+            .name
+            .strip_prefix("common_")
+            .or_else(|| j.name.strip_prefix("common/"))
+        {
             j.name = s.to_string();
         }
     }
     for b in &mut branches {
-        let pre = format!("{}/", b.name);
+        let (pre, old) = (format!("{}_", b.name), format!("{}/", b.name));
         for j in &mut b.joints {
-            if let Some(s) = j.name.strip_prefix(&pre) {
+            if let Some(s) = j
+                .name
+                .strip_prefix(&pre)
+                .or_else(|| j.name.strip_prefix(&old))
+            {
                 j.name = s.to_string();
             }
         }
@@ -339,7 +440,10 @@ pub fn model_from_urdf(text: &str, path: &Path) -> Result<TreeModel, Error> {
 }
 
 fn branch_name(leaf: &str) -> String {
-    leaf.strip_suffix("/nail").unwrap_or(leaf).to_string()
+    leaf.strip_suffix("_nail")
+        .or_else(|| leaf.strip_suffix("/nail"))
+        .unwrap_or(leaf)
+        .to_string()
 }
 
 #[cfg(test)]
@@ -354,19 +458,56 @@ mod tests {
         let h = nominal_hand();
         let text = model_to_urdf(&h).expect("write");
         assert_eq!(text.matches("type=\"revolute\"").count(), 26);
-        assert_eq!(text.matches("/nail\"").count(), 5 * 3); // link, joint, child
+        assert_eq!(text.matches("_nail\"").count(), 5 * 3); // link, joint, child
         assert!(!text.contains("value=\"0\""), "no zero masses");
+        assert!(!text.contains("common/") && !text.contains("index/"), "ROS-safe names");
         let robot = urdf_rs::read_from_string(&text).expect("parses");
         assert_eq!(robot.joints.len(), 31);
-        let nails = robot
+        for n in robot
             .links
             .iter()
-            .filter(|l| l.name.ends_with("/nail"))
-            .count();
-        assert_eq!(nails, 5);
+            .map(|l| &l.name)
+            .chain(robot.joints.iter().map(|j| &j.name))
+        {
+            assert!(
+                n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'),
+                "{n}"
+            );
+        }
+        let nails: Vec<&urdf_rs::Link> = robot
+            .links
+            .iter()
+            .filter(|l| l.name.ends_with("_nail"))
+            .collect();
+        assert_eq!(nails.len(), 5);
+        // Each nail carries its marker square (8 mm x 8 mm x 1 mm, in metres), visual and
+        // collision; every link has geometry and a mass from it.
+        for l in &nails {
+            assert!(matches!(
+                l.visual[0].geometry,
+                urdf_rs::Geometry::Box { ref size } if (size[0] - 0.008).abs() < 1e-15
+                    && (size[2] - 0.001).abs() < 1e-15
+            ));
+            assert_eq!(l.collision.len(), 1);
+        }
+        for l in &robot.links {
+            assert!(!l.visual.is_empty() && l.visual.len() == l.collision.len(), "{}", l.name);
+            assert!(l.inertial.mass.value > 1e-6, "{}", l.name);
+        }
+        let cylinders = text.matches("<cylinder").count();
+        assert!(cylinders >= 2 * 14, "capsules as cylinders: {cylinders}");
         let back = model_from_urdf(&text, Path::new("hand.urdf")).expect("read");
         assert_eq!(back.dof(), 26);
-        assert_eq!(back.qualified_joint_names(), h.qualified_joint_names());
+        let safe: Vec<String> = h
+            .qualified_joint_names()
+            .iter()
+            .map(|n| n.replace('-', "_"))
+            .collect();
+        assert_eq!(back.qualified_joint_names(), safe);
+        assert_eq!(
+            back.branches.iter().map(|b| &b.name).collect::<Vec<_>>(),
+            h.branches.iter().map(|b| &b.name).collect::<Vec<_>>()
+        );
         assert_eq!(back.limits(), h.limits());
         for (a, b) in h.joints().zip(back.joints()) {
             assert!(a.axis.angle_to(&b.axis) < 1e-12 && a.axis.distance_to(&b.axis) < 1e-9);
@@ -394,6 +535,30 @@ mod tests {
         for (a, b) in s.joints().zip(back.joints()) {
             assert!(a.axis.angle_to(&b.axis) < 1e-12 && a.axis.distance_to(&b.axis) < 1e-9);
         }
+    }
+
+    #[test]
+    fn older_slash_names_still_read() {
+        // The form written before names were made ROS safe.
+        let old = r#"<robot name="h">
+          <link name="base"/><link name="common/FE"/><link name="index/MCP-FE"/>
+          <link name="middle/MCP-FE"/><link name="index/nail"/><link name="middle/nail"/>
+          <joint name="common/FE" type="revolute"><parent link="base"/><child link="common/FE"/>
+            <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+          <joint name="index/MCP-FE" type="revolute"><parent link="common/FE"/><child link="index/MCP-FE"/>
+            <origin xyz="0 0.07 0"/><axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>
+          <joint name="middle/MCP-FE" type="revolute"><parent link="common/FE"/><child link="middle/MCP-FE"/>
+            <origin xyz="0 0.07 0.01"/><axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>
+          <joint name="index/nail" type="fixed"><parent link="index/MCP-FE"/><child link="index/nail"/>
+            <origin xyz="0 0.05 0"/></joint>
+          <joint name="middle/nail" type="fixed"><parent link="middle/MCP-FE"/><child link="middle/nail"/>
+            <origin xyz="0 0.05 0"/></joint>
+        </robot>"#;
+        let m = model_from_urdf(old, Path::new("old.urdf")).expect("old names");
+        assert_eq!(
+            m.qualified_joint_names(),
+            ["common/FE", "index/MCP-FE", "middle/MCP-FE"]
+        );
     }
 
     #[test]
