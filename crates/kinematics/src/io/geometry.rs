@@ -648,11 +648,7 @@ pub fn inertial_of(solids: &[Solid], density_kg_m3: f64) -> Inertial {
             p.inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * p.mass
         })
         .sum();
-    Inertial {
-        mass,
-        com,
-        inertia,
-    }
+    Inertial { mass, com, inertia }
 }
 
 #[cfg(test)]
@@ -716,7 +712,10 @@ mod tests {
         assert_eq!(names[0], "base");
         assert!(names.contains(&"index_MCP_FE") && names.contains(&"thumb_nail"));
         for n in &names {
-            assert!(n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'), "{n}");
+            assert!(
+                n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'),
+                "{n}"
+            );
         }
         let mut sorted = names.clone();
         sorted.sort_unstable();
@@ -749,7 +748,9 @@ mod tests {
         let nail = bodies[k + 1].pose.translation() - b.pose.translation();
         let axis = Line::from_point_dir(&from, &(to - from));
         assert!((axis.distance_to_point(&nail) - radius).abs() < 1e-9);
-        assert!((axis.direction() - bodies[k + 1].pose.transform_vector(&Vector3::x())).norm() < 1e-12);
+        assert!(
+            (axis.direction() - bodies[k + 1].pose.transform_vector(&Vector3::x())).norm() < 1e-12
+        );
         // Every moving body has mass and a positive definite inertia obeying the triangle
         // inequality of principal moments.
         for b in &bodies {
@@ -816,7 +817,9 @@ mod tests {
             density_kg_m3: -1.0,
             ..Default::default()
         };
-        let e = model_bodies(&nominal_hand(), &o).expect_err("density").to_string();
+        let e = model_bodies(&nominal_hand(), &o)
+            .expect_err("density")
+            .to_string();
         assert!(e.contains("density_kg_m3"), "{e}");
     }
 }

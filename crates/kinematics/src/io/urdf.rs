@@ -460,7 +460,10 @@ mod tests {
         assert_eq!(text.matches("type=\"revolute\"").count(), 26);
         assert_eq!(text.matches("_nail\"").count(), 5 * 3); // link, joint, child
         assert!(!text.contains("value=\"0\""), "no zero masses");
-        assert!(!text.contains("common/") && !text.contains("index/"), "ROS-safe names");
+        assert!(
+            !text.contains("common/") && !text.contains("index/"),
+            "ROS-safe names"
+        );
         let robot = urdf_rs::read_from_string(&text).expect("parses");
         assert_eq!(robot.joints.len(), 31);
         for n in robot
@@ -491,7 +494,11 @@ mod tests {
             assert_eq!(l.collision.len(), 1);
         }
         for l in &robot.links {
-            assert!(!l.visual.is_empty() && l.visual.len() == l.collision.len(), "{}", l.name);
+            assert!(
+                !l.visual.is_empty() && l.visual.len() == l.collision.len(),
+                "{}",
+                l.name
+            );
             assert!(l.inertial.mass.value > 1e-6, "{}", l.name);
         }
         let cylinders = text.matches("<cylinder").count();
