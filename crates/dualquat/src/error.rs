@@ -1,6 +1,6 @@
 //! Errors of this crate.
 
-/// What a conversion into a unit dual quaternion refused.
+/// What a conversion into a unit dual quaternion, or a rigid fit ([`crate::fit`]), refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
     /// A component is NaN or infinite.
@@ -24,4 +24,21 @@ pub enum Error {
         /// The row found.
         row: [f64; 4],
     },
+    /// A rigid fit was given fewer than three point pairs.
+    #[error("a rigid fit needs at least 3 point pairs, got {found}")]
+    TooFewPoints {
+        /// Pairs given.
+        found: usize,
+    },
+    /// A rigid fit was given two point lists of different lengths.
+    #[error("a rigid fit was given {found} measured points for {expected} model points")]
+    PointCount {
+        /// Measured points.
+        found: usize,
+        /// Model points.
+        expected: usize,
+    },
+    /// The points of a rigid fit are collinear: the rotation about their line is undetermined.
+    #[error("the points are collinear: the rotation about their line is undetermined")]
+    Collinear,
 }

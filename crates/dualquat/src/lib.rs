@@ -26,6 +26,7 @@
 mod convert;
 mod dual_quat;
 mod error;
+pub mod fit;
 mod line;
 mod screw;
 

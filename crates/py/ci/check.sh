@@ -19,6 +19,11 @@ t0=$(date +%s)
 # calibrateCamera) on checkerboard photos it renders.
 "$venv/bin/python" -m pip install --quiet opencv-python-headless
 "$venv/bin/python" -m pip install --quiet pytest mypy
+# ezc3d and opensim: test_mocap.py writes C3D and TRC files with them (independent writers
+# for `handsynth mocap`), and runs the handsynth binary built here.
+"$venv/bin/python" -m pip install --quiet ezc3d opensim
+cargo build --quiet -p handsynth --bin handsynth
+export HANDSYNTH_BIN="$CARGO_TARGET_DIR/debug/handsynth"
 t1=$(date +%s)
 echo "python: fresh venv + pip install ./crates/py: $((t1 - t0)) s"
 

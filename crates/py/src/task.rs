@@ -1,7 +1,7 @@
 //! `Task`: measured nail poses per frame and branch (handsynth-kinematics' `Task`).
 
 use handsynth_dualquat::DualQuat;
-use handsynth_kinematics::{PoseFrame, Task, Truth};
+use handsynth_kinematics::{PoseCovariance, PoseFrame, Task, Truth};
 use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 
@@ -15,6 +15,42 @@ const POSE_FRAME: Choices<PoseFrame> = Choices {
     arg: "pose_frame",
     table: &[("model", PoseFrame::Model), ("camera", PoseFrame::Camera)],
 };
+
+/// Covariances `(m, b, 6, 6)` (NaN matrices = none) as `covariances[branch][frame]`; empty
+/// when every matrix is NaN. The values are checked by `Task::validate`.
+pub fn covariances_from_array(
+    what: &str,
+    branches: &[String],
+    m: usize,
+    a: &ArrayIn<'_>,
+) -> Result<Vec<Vec<Option<PoseCovariance>>>> {
+    let (shape, data) = arrays::read(a);
+    let b = branches.len();
+    if shape != [m, b, 6, 6] {
+        return Err(Error::value(format!(
+            "{what}: expected shape ({m}, {b}, 6, 6) (frames, branches, matrix), got {}",
+            arrays::shape_str(&shape)
+        )));
+    }
+    let mut out = vec![Vec::with_capacity(m); b];
+    for f in 0..m {
+        for (k, c) in out.iter_mut().enumerate() {
+            let off = (f * b + k) * 36;
+            let block = &data[off..off + 36];
+            if block.iter().all(|x| x.is_nan()) {
+                c.push(None);
+            } else {
+                c.push(Some(std::array::from_fn(|i| {
+                    std::array::from_fn(|j| block[6 * i + j])
+                })));
+            }
+        }
+    }
+    if out.iter().flatten().all(Option::is_none) {
+        out.clear();
+    }
+    Ok(out)
+}
 
 /// Poses `(m, b, 4, 4)` (NaN matrices = not observed) as `poses[branch][frame]`.
 pub fn poses_from_array(
@@ -66,6 +102,12 @@ pub fn poses_from_array(
 ///     camera's frame, an unknown constant transform from the model's base (tracked data).
 /// frame_names : sequence of str, optional
 ///     One label per frame (image names).
+/// covariances : array_like, shape (m, b, 6, 6), optional
+///     Each pose's error covariance: of ``d = (wx, wy, wz, vx, vy, vz)`` with
+///     ``measured = true @ D``, ``D`` the rigid transform of rotation vector ``w`` (rad) and
+///     translation ``v`` (mm), both in the nail's own frame; units rad², rad·mm, mm². A matrix
+///     of NaNs where none is known; any other must be symmetric positive definite and belong
+///     to an observed pose.
 #[pyclass(name = "Task", module = "handsynth", frozen, from_py_object)]
 #[derive(Clone)]
 pub struct PyTask(pub Task);
@@ -73,16 +115,23 @@ pub struct PyTask(pub Task);
 #[pymethods]
 impl PyTask {
     #[new]
-    #[pyo3(signature = (branches, poses, *, pose_frame = "model", frame_names = None))]
+    #[pyo3(signature = (branches, poses, *, pose_frame = "model", frame_names = None, covariances = None))]
     fn new(
         branches: Vec<String>,
         poses: ArrayIn<'_>,
         pose_frame: &str,
         frame_names: Option<Vec<String>>,
+        covariances: Option<ArrayIn<'_>>,
     ) -> Result<Self> {
         let p = poses_from_array("poses", &branches, &poses)?;
+        let m = p.first().map_or(0, Vec::len);
+        let c = match &covariances {
+            Some(c) => covariances_from_array("covariances", &branches, m, c)?,
+            None => Vec::new(),
+        };
         let mut t = Task::from_poses(branches, Vec::new());
         t.poses = p;
+        t.covariances = c;
         t.pose_frame = POSE_FRAME.parse(pose_frame)?;
         t.frame_names = frame_names.unwrap_or_default();
         t.validate("task")?;
@@ -127,6 +176,24 @@ impl PyTask {
             }
         }
         arrays::to_py(py, data, &[m, b, 4, 4])
+    }
+
+    /// Each pose's error covariance, shape (m, b, 6, 6), in the nail's own frame (order
+    /// ``wx, wy, wz`` in rad, ``vx, vy, vz`` in mm; see the class docs); NaN matrices where
+    /// none is known (everywhere when the task has none).
+    #[getter]
+    fn covariances<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArrayDyn<f64>>> {
+        let (m, b) = (self.0.n_frames(), self.0.branches.len());
+        let mut data = Vec::with_capacity(m * b * 36);
+        for f in 0..m {
+            for k in 0..b {
+                match self.0.covariance(k, f) {
+                    Some(c) => data.extend(c.iter().flatten()),
+                    None => data.extend([f64::NAN; 36]),
+                }
+            }
+        }
+        arrays::to_py(py, data, &[m, b, 6, 6])
     }
 
     /// Which poses were observed, a boolean array of shape (m, b).

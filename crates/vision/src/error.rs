@@ -187,6 +187,25 @@ pub enum Error {
         /// Why the layout is undecidable.
         reason: String,
     },
+    /// A motion-capture file (C3D or TRC) is malformed or unusable. `line` is 1-based, 0 when
+    /// the problem is not at one line (a binary C3D file, the file as a whole).
+    #[error("{}{}: {message}", path.display(), if *line > 0 { format!(":{line}") } else { String::new() })]
+    Mocap {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the problem (0 when not at one line).
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A marker cluster (`name=M1,M2,M3`) that is malformed or cannot give poses.
+    #[error("cluster `{cluster}`: {message}")]
+    Cluster {
+        /// The cluster's name (or the whole spec when it has none).
+        cluster: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

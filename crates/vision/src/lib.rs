@@ -7,7 +7,8 @@
 //! heuristic ([`marker`], Alg. 1), their poses by IPPE, Orthogonal Iteration or RPP
 //! ([`pnp`], §3.5.5), tracking them through a sequence with finger labels ([`track`],
 //! §3.5.4), choosing frames for the solver ([`select`], §3.7), the pose-error simulation
-//! ([`simulate`], §3.6.1) and a renderer of synthetic marker images ([`render`]).
+//! ([`simulate`], §3.6.1), a renderer of synthetic marker images ([`render`]), and nail poses
+//! from optical motion-capture marker clusters ([`mocap`]: C3D and TRC files).
 //! Not responsible for: kinematic models or task files (that is `handsynth-kinematics`; this
 //! crate returns per-frame, per-marker `camera_from_marker` observations and the CLI
 //! converts), plotting or progress output.
@@ -31,7 +32,9 @@
 //! sampling on `f32` buffers; the `image`/`imageproc` filters work on integer buffers and
 //! would add a conversion per stage), the minimum-cost assignment of tracks to candidates
 //! (see [`track::assign`]: a handful of rows, and the crates offering Kuhn–Munkres want
-//! integer weights), and run-based connected components (see [`marker::contour`]).
+//! integer weights), run-based connected components (see [`marker::contour`]), and the TRC
+//! marker-file reader (see [`mocap::trc`]: a tab-separated table with no maintained Rust
+//! reader; C3D is read by `c3dio`).
 #![deny(missing_docs)]
 
 pub mod camera;
@@ -44,6 +47,7 @@ pub use error::{CalibrationIssue, Error, Result};
 pub use gray::GrayImage;
 pub mod harris;
 pub mod marker;
+pub mod mocap;
 pub mod pnp;
 pub mod render;
 pub mod select;
