@@ -317,6 +317,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.solver
         );
     }
+    // A missing DATA is named as such, not as bad data.
+    if std::fs::symlink_metadata(&a.data).is_err() {
+        bail!("not found: {}", a.data.display());
+    }
     let mut task = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
     let data_truth = task.truth.clone();

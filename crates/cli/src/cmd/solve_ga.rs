@@ -265,6 +265,10 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     if a.solver != "ga" {
         bail!("-S {}: expected ga", a.solver);
     }
+    // A missing DATA is named as such, not as bad data.
+    if std::fs::symlink_metadata(&a.data).is_err() {
+        bail!("not found: {}", a.data.display());
+    }
     let original = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
     let task = super::select_fingers(original.clone(), &a.finger)?;
