@@ -63,6 +63,20 @@ pub enum CalibrationIssue {
     /// The JSON form failed to deserialize.
     #[error("JSON: {0}")]
     Json(String),
+    /// Elements nested deeper than the reader accepts.
+    #[error("elements nested deeper than {limit} levels (the limit of the calibration reader)")]
+    TooDeep {
+        /// The deepest nesting accepted.
+        limit: usize,
+    },
+    /// A key is given twice (the file is ambiguous).
+    #[error("`{key}` is given twice (first on line {first_line})")]
+    DuplicateKey {
+        /// The key (`name.field` inside a matrix).
+        key: String,
+        /// The line of its first occurrence.
+        first_line: usize,
+    },
 }
 
 /// Errors of `handsynth-vision`.
@@ -76,6 +90,42 @@ pub enum Error {
         /// The I/O error.
         #[source]
         source: std::io::Error,
+    },
+    /// A file is larger than the limit for its kind; refused before it is read.
+    #[error("{path}: {size} bytes, more than the {limit}-byte limit for {what}")]
+    FileTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size in bytes.
+        size: u64,
+        /// The limit in bytes.
+        limit: u64,
+        /// The kind of file, in words.
+        what: &'static str,
+    },
+    /// A frame path is not a readable regular file (a folder, a dangling link, a FIFO...).
+    #[error("frame {index} ({path}) is {kind}, not an image file")]
+    NotAFile {
+        /// 0-based position in the sequence.
+        index: usize,
+        /// The path.
+        path: PathBuf,
+        /// What it is instead, in words.
+        kind: &'static str,
+    },
+    /// An image's header declares more pixels than accepted; refused before decoding.
+    #[error("frame {index} ({path}) is {width}x{height} px: {limit} (checked from the header before decoding)")]
+    ImageTooLarge {
+        /// 0-based position in the sequence.
+        index: usize,
+        /// The file.
+        path: PathBuf,
+        /// Declared width.
+        width: u32,
+        /// Declared height.
+        height: u32,
+        /// The limit exceeded, in words.
+        limit: String,
     },
     /// A calibration file is malformed. `line` is 1-based, 0 when not known.
     #[error("{path}:{line}: {what}")]

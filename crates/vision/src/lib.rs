@@ -27,7 +27,7 @@
 //!   geometry is an outcome ([`pnp::PoseFailure`]), never a panic.
 //!
 //! Hand-written where a crate could have served: the FileStorage YAML/XML readers (see
-//! [`camera`]'s `opencv_io` docs: the format is not valid YAML), natural sort order (see
+//! [`camera`]'s `io` module docs: the format is not valid YAML), natural sort order (see
 //! [`sequence`]), the image filters (a Gaussian blur, an integral image and bilinear
 //! sampling on `f32` buffers; the `image`/`imageproc` filters work on integer buffers and
 //! would add a conversion per stage), the minimum-cost assignment of tracks to candidates

@@ -23,27 +23,27 @@ pub struct ImageSequence {
 
 impl ImageSequence {
     /// Opens a folder (its image files), a glob pattern (`dir/frame_*.png`) or a single image
-    /// file. An empty result is an [`Error::EmptySequence`].
+    /// file. An empty result is an [`Error::EmptySequence`]. Every path with an image
+    /// extension is a frame: one that is not a regular file (a dangling link, a folder, a
+    /// FIFO...) is an [`Error::NotAFile`] naming it, never skipped, and nothing is opened
+    /// before its type is known (a FIFO would block the reader).
     pub fn open(spec: impl AsRef<Path>) -> Result<Self> {
         let spec = spec.as_ref();
+        let io_err = |source| Error::Io {
+            path: spec.to_path_buf(),
+            source,
+        };
         let mut paths = if spec.is_dir() {
-            let rd = std::fs::read_dir(spec).map_err(|source| Error::Io {
-                path: spec.to_path_buf(),
-                source,
-            })?;
             let mut v = Vec::new();
-            for e in rd {
-                let e = e.map_err(|source| Error::Io {
-                    path: spec.to_path_buf(),
-                    source,
-                })?;
-                let p = e.path();
-                if p.is_file() && has_image_extension(&p) {
+            for e in std::fs::read_dir(spec).map_err(io_err)? {
+                let p = e.map_err(io_err)?.path();
+                if has_image_extension(&p) {
                     v.push(p);
                 }
             }
             v
-        } else if spec.is_file() {
+        } else if std::fs::symlink_metadata(spec).is_ok() {
+            // One file (or a dangling link, a FIFO...: refused below, by name).
             vec![spec.to_path_buf()]
         } else {
             let pattern = spec.to_string_lossy().into_owned();
@@ -57,7 +57,7 @@ impl ImageSequence {
                     path: e.path().to_path_buf(),
                     source: std::io::Error::new(e.error().kind(), e.error().to_string()),
                 })?;
-                if p.is_file() && has_image_extension(&p) {
+                if has_image_extension(&p) {
                     v.push(p);
                 }
             }
@@ -78,15 +78,22 @@ impl ImageSequence {
             });
         }
         paths.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
+        for (index, p) in paths.iter().enumerate() {
+            check_frame_file(index, p)?;
+        }
         Ok(Self { paths })
     }
 
-    /// From explicit paths, kept in the given order; empty is an error.
+    /// From explicit paths, kept in the given order; empty is an error, and so is a path
+    /// that is not a regular file (as in [`ImageSequence::open`]).
     pub fn from_paths(paths: Vec<PathBuf>) -> Result<Self> {
         if paths.is_empty() {
             return Err(Error::EmptySequence {
                 path: PathBuf::new(),
             });
+        }
+        for (index, p) in paths.iter().enumerate() {
+            check_frame_file(index, p)?;
         }
         Ok(Self { paths })
     }
@@ -125,25 +132,110 @@ fn has_image_extension(p: &Path) -> bool {
         .is_some_and(|e| IMAGE_EXTENSIONS.iter().any(|x| x.eq_ignore_ascii_case(e)))
 }
 
+/// Largest accepted image width or height, px (the limits of common GPU textures and image
+/// editors). Checked from the file's header before decoding.
+pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
+
+/// Largest accepted number of pixels of one image (a 40-megapixel sensor): decoded to `f32`
+/// grey it takes 160 MB. Checked from the file's header before decoding.
+pub const MAX_IMAGE_PIXELS: u64 = 40_000_000;
+
+/// Largest buffer the decoder may allocate, bytes (the decoded image in its own pixel
+/// format, and the decoder's working memory); passed to the `image` crate's [`image::Limits`].
+pub const MAX_DECODE_BYTES: u64 = 512 * 1024 * 1024;
+
 /// Decodes one image file to grey; errors name it as frame 0.
 pub fn load_gray(path: impl AsRef<Path>) -> Result<GrayImage> {
     load_frame(0, path.as_ref())
 }
 
+/// Refuses a frame path that is not a regular file (after following links), naming what it
+/// is instead. Only metadata is read, so a FIFO is never opened.
+fn check_frame_file(index: usize, path: &Path) -> Result<()> {
+    let not_a_file = |kind| Error::NotAFile {
+        index,
+        path: path.to_path_buf(),
+        kind,
+    };
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => Ok(()),
+        Ok(m) if m.is_dir() => Err(not_a_file("a folder")),
+        Ok(m) => Err(not_a_file(special_file_kind(&m.file_type()))),
+        Err(e)
+            if e.kind() == std::io::ErrorKind::NotFound
+                && std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) =>
+        {
+            Err(not_a_file("a dangling symbolic link"))
+        }
+        Err(source) => Err(Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }),
+    }
+}
+
+#[cfg(unix)]
+fn special_file_kind(t: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if t.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_block_device() || t.is_char_device() {
+        "a device"
+    } else {
+        "not a regular file"
+    }
+}
+
+#[cfg(not(unix))]
+fn special_file_kind(_: &std::fs::FileType) -> &'static str {
+    "not a regular file"
+}
+
 fn load_frame(index: usize, path: &Path) -> Result<GrayImage> {
+    check_frame_file(index, path)?;
     let frame_err = |source: image::ImageError| Error::Frame {
         index,
         path: path.to_path_buf(),
         source,
     };
-    let reader = image::ImageReader::open(path)
+    let mut reader = image::ImageReader::open(path)
         .map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?
         .with_guessed_format()
         .map_err(|e| frame_err(image::ImageError::IoError(e)))?;
-    let img = reader.decode().map_err(frame_err)?;
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    reader.limits(limits);
+    // The decoder reads the header only; the size is checked before any pixel is decoded.
+    let decoder = reader.into_decoder().map_err(frame_err)?;
+    let (w, h) = image::ImageDecoder::dimensions(&decoder);
+    let too_large = |limit: String| Error::ImageTooLarge {
+        index,
+        path: path.to_path_buf(),
+        width: w,
+        height: h,
+        limit,
+    };
+    if w > MAX_IMAGE_SIDE_PX || h > MAX_IMAGE_SIDE_PX {
+        return Err(too_large(format!(
+            "a side is over the limit of {MAX_IMAGE_SIDE_PX} px"
+        )));
+    }
+    if u64::from(w) * u64::from(h) > MAX_IMAGE_PIXELS {
+        return Err(too_large(format!(
+            "more than the limit of {MAX_IMAGE_PIXELS} pixels"
+        )));
+    }
+    if image::ImageDecoder::total_bytes(&decoder) > MAX_DECODE_BYTES {
+        return Err(too_large(format!(
+            "its pixel format needs more than the decoding limit of {MAX_DECODE_BYTES} bytes"
+        )));
+    }
+    let img = image::DynamicImage::from_decoder(decoder).map_err(frame_err)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let data = match img {
         image::DynamicImage::ImageLuma8(g) => g
@@ -239,5 +331,85 @@ mod tests {
             ]
         );
         assert_eq!(natural_cmp("x9y", "x10"), Ordering::Less);
+    }
+
+    fn write_pgm(path: &Path, w: u32, h: u32, pixels: usize) {
+        let mut bytes = format!("P5\n{w} {h}\n255\n").into_bytes();
+        bytes.resize(bytes.len() + pixels, 128);
+        std::fs::write(path, bytes).expect("write pgm");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn frames_that_are_not_files_are_errors_naming_them() {
+        let d = tempfile::tempdir().expect("tempdir");
+        write_pgm(&d.path().join("f0.pgm"), 4, 3, 12);
+        write_pgm(&d.path().join("f2.pgm"), 4, 3, 12);
+        let bad = d.path().join("f1.pgm");
+        let check = |kind: &str| match ImageSequence::open(d.path()) {
+            Err(Error::NotAFile {
+                index,
+                path,
+                kind: k,
+            }) => {
+                assert_eq!((index, path.as_path(), k), (1, bad.as_path(), kind));
+            }
+            other => panic!("{kind}: {other:?}"),
+        };
+        std::os::unix::fs::symlink(d.path().join("missing.pgm"), &bad).expect("symlink");
+        check("a dangling symbolic link");
+        // The same through a glob and as the single file given.
+        assert!(matches!(
+            ImageSequence::open(d.path().join("f*.pgm")),
+            Err(Error::NotAFile { index: 1, .. })
+        ));
+        assert!(matches!(
+            ImageSequence::open(&bad),
+            Err(Error::NotAFile { index: 0, .. })
+        ));
+        std::fs::remove_file(&bad).expect("rm");
+        std::fs::create_dir(&bad).expect("mkdir");
+        check("a folder");
+        std::fs::remove_dir(&bad).expect("rmdir");
+        let _socket = std::os::unix::net::UnixListener::bind(&bad).expect("socket");
+        check("a socket");
+        assert!(matches!(load_gray(&bad), Err(Error::NotAFile { .. })));
+        std::fs::remove_file(&bad).expect("rm");
+        // A link to a frame is a frame; files without an image extension are not frames.
+        std::os::unix::fs::symlink(d.path().join("f0.pgm"), &bad).expect("symlink");
+        std::fs::write(d.path().join("notes.txt"), "x").expect("write");
+        let seq = ImageSequence::open(d.path()).expect("three frames");
+        assert_eq!(seq.len(), 3);
+        assert!(seq.iter().all(|f| f.is_ok()));
+    }
+
+    #[test]
+    fn oversized_images_are_refused_from_the_header() {
+        let d = tempfile::tempdir().expect("tempdir");
+        let p = d.path().join("bomb.pgm");
+        // The header claims 20000 x 20000 px; the pixels are never read.
+        write_pgm(&p, 20_000, 20_000, 16);
+        match load_gray(&p) {
+            Err(Error::ImageTooLarge {
+                width: 20_000,
+                height: 20_000,
+                limit,
+                ..
+            }) => assert!(limit.contains("16384"), "{limit}"),
+            other => panic!("{other:?}"),
+        }
+        write_pgm(&p, 10_000, 10_000, 16);
+        match load_gray(&p) {
+            Err(Error::ImageTooLarge { limit, .. }) => {
+                assert!(limit.contains("40000000 pixels"), "{limit}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // Within the limits a truncated file is a decoding error of that frame.
+        write_pgm(&p, 100, 100, 16);
+        assert!(matches!(load_gray(&p), Err(Error::Frame { index: 0, .. })));
+        write_pgm(&p, 5, 2, 10);
+        let g = load_gray(&p).expect("valid");
+        assert_eq!((g.width(), g.height()), (5, 2));
     }
 }

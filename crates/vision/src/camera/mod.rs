@@ -4,13 +4,41 @@
 //! `v` down; camera frame `x` right, `y` down, `z` forward (the optical axis), in mm. The
 //! *normalised* image point of a camera-frame point `(X, Y, Z)` is `(X/Z, Y/Z)`.
 
-mod opencv_io;
+mod io;
 
-pub use opencv_io::{CameraJson, MAX_UNDISTORT_ITERATIONS};
+pub use io::{CameraJson, MAX_XML_DEPTH};
 
 use nalgebra::{Matrix3, Point2, Vector3};
 
 use crate::error::{CalibrationIssue, Error, Result};
+
+/// Iterations of the fixed-point undistortion before the Newton polish (OpenCV uses 5 by
+/// default; more costs little and helps strong distortion).
+pub const MAX_UNDISTORT_ITERATIONS: usize = 20;
+
+/// Largest calibration file read, bytes: a calibration with per-view extrinsics and corner
+/// lists of a hundred views is well under 1 MiB. Checked before the file is read.
+pub const MAX_CALIBRATION_BYTES: u64 = 16 * 1024 * 1024;
+
+/// Accepted focal lengths `fx`, `fy`, px (inclusive): a 1-px focal length is a field of view
+/// of almost 180 degrees across a few pixels, 1e6 px a super-telephoto on a fine sensor.
+pub const FOCAL_RANGE_PX: (f64, f64) = (1.0, 1.0e6);
+
+/// Largest ratio `fx / fy` (and `fy / fx`): square pixels give 1, anamorphic optics about 2.
+pub const MAX_FOCAL_ASPECT: f64 = 4.0;
+
+/// How far outside the image the principal point may lie, in image widths (`cx`) and
+/// heights (`cy`): `-w <= cx <= 2 w`, `-h <= cy <= 2 h`. A crop of a larger sensor moves it
+/// off centre, never by more than a whole image.
+pub const PRINCIPAL_POINT_MARGIN: f64 = 1.0;
+
+/// Largest `|k1|..|k6|`: OpenCV's rational model fits values of tens; beyond 1000 the
+/// calibration is broken.
+pub const MAX_RADIAL_COEFFICIENT: f64 = 1.0e3;
+
+/// Largest `|p1|`, `|p2|`: real lenses have about 1e-3; 1 is a sensor tilted by tens of
+/// degrees.
+pub const MAX_TANGENTIAL_COEFFICIENT: f64 = 1.0;
 
 /// OpenCV's distortion model: radial `k1, k2, k3` (and the rational `k4, k5, k6`, zero unless
 /// an 8-coefficient file sets them) and tangential `p1, p2`, applied to normalised coordinates
@@ -156,8 +184,8 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// A distortion-free camera; refused when a parameter is not finite, a focal length is not
-    /// positive, or a size is zero.
+    /// A distortion-free camera; refused when a parameter is outside its plausible range (see
+    /// the constants of this module; the error names the parameter and the range).
     pub fn new(fx: f64, fy: f64, cx: f64, cy: f64, width: u32, height: u32) -> Result<Self> {
         let cam = Self {
             fx,
@@ -183,27 +211,74 @@ impl Camera {
         self
     }
 
-    /// Checks the parameters: `(name, value, reason)` of the first bad one.
+    /// Checks the parameters against the plausible ranges ([`FOCAL_RANGE_PX`],
+    /// [`MAX_FOCAL_ASPECT`], [`PRINCIPAL_POINT_MARGIN`], [`MAX_RADIAL_COEFFICIENT`],
+    /// [`MAX_TANGENTIAL_COEFFICIENT`], and the image limits of [`crate::sequence`]):
+    /// `(name, value, reason)` of the first bad one, the reason naming the range.
     pub(crate) fn validate(&self) -> std::result::Result<(), (&'static str, f64, &'static str)> {
-        for (n, v) in [("fx", self.fx), ("fy", self.fy)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err((n, v, "focal length must be finite and positive"));
+        use crate::sequence::{MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE_PX};
+        for (n, v) in [("image_width", self.width), ("image_height", self.height)] {
+            if v == 0 || v > MAX_IMAGE_SIDE_PX {
+                return Err((n, f64::from(v), "image size must be 1 to 16384 px"));
             }
         }
-        for (n, v) in [("cx", self.cx), ("cy", self.cy)] {
-            if !v.is_finite() {
-                return Err((n, v, "principal point must be finite"));
-            }
-        }
-        if self.width == 0 || self.height == 0 {
+        if u64::from(self.width) * u64::from(self.height) > MAX_IMAGE_PIXELS {
             return Err((
-                "image_width/image_height",
-                0.0,
-                "image size must be positive",
+                "image_width*image_height",
+                f64::from(self.width) * f64::from(self.height),
+                "an image may have at most 40000000 pixels",
             ));
         }
-        if !self.distortion.to_opencv().iter().all(|c| c.is_finite()) {
-            return Err(("distortion_coefficients", f64::NAN, "must be finite"));
+        for (n, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(v.is_finite() && (FOCAL_RANGE_PX.0..=FOCAL_RANGE_PX.1).contains(&v)) {
+                return Err((n, v, "focal length must be finite, 1 to 1e6 px"));
+            }
+        }
+        let aspect = self.fx / self.fy;
+        if !(1.0 / MAX_FOCAL_ASPECT..=MAX_FOCAL_ASPECT).contains(&aspect) {
+            return Err((
+                "fx/fy",
+                aspect,
+                "the focal lengths' ratio must be 0.25 to 4",
+            ));
+        }
+        let m = PRINCIPAL_POINT_MARGIN;
+        for (n, v, size) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
+            let size = f64::from(size);
+            if !(v.is_finite() && (-m * size..=(1.0 + m) * size).contains(&v)) {
+                return Err((
+                    n,
+                    v,
+                    "principal point must be finite and at most one image width (cx) or height \
+                     (cy) outside the image",
+                ));
+            }
+        }
+        let d = &self.distortion;
+        for (n, v) in [
+            ("k1", d.k1),
+            ("k2", d.k2),
+            ("k3", d.k3),
+            ("k4", d.k4),
+            ("k5", d.k5),
+            ("k6", d.k6),
+        ] {
+            if !(v.is_finite() && v.abs() <= MAX_RADIAL_COEFFICIENT) {
+                return Err((
+                    n,
+                    v,
+                    "radial distortion coefficient must be finite, -1000 to 1000",
+                ));
+            }
+        }
+        for (n, v) in [("p1", d.p1), ("p2", d.p2)] {
+            if !(v.is_finite() && v.abs() <= MAX_TANGENTIAL_COEFFICIENT) {
+                return Err((
+                    n,
+                    v,
+                    "tangential distortion coefficient must be finite, -1 to 1",
+                ));
+            }
         }
         Ok(())
     }
@@ -240,14 +315,38 @@ impl Camera {
 
     /// Reads a calibration file: OpenCV FileStorage YAML (`%YAML:1.0`) or XML
     /// (`<opencv_storage>`), or the JSON form of [`CameraJson`]. The format is chosen by
-    /// the file's content, not its extension.
+    /// the file's content, not its extension. A file over [`MAX_CALIBRATION_BYTES`] is
+    /// refused before it is read (and a stream is read no further than that).
     pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self> {
+        use std::io::Read;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        let io_err = |source| Error::Io {
             path: path.to_path_buf(),
             source,
-        })?;
-        opencv_io::parse_calibration(&text).map_err(|(line, what)| Error::Calibration {
+        };
+        let too_large = |size| Error::FileTooLarge {
+            path: path.to_path_buf(),
+            size,
+            limit: MAX_CALIBRATION_BYTES,
+            what: "a calibration file",
+        };
+        let meta = std::fs::metadata(path).map_err(io_err)?;
+        if meta.is_dir() {
+            return Err(io_err(std::io::Error::other(
+                "is a folder, not a calibration file",
+            )));
+        }
+        if meta.is_file() && meta.len() > MAX_CALIBRATION_BYTES {
+            return Err(too_large(meta.len()));
+        }
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_CALIBRATION_BYTES + 1).read_to_string(&mut text))
+            .map_err(io_err)?;
+        if text.len() as u64 > MAX_CALIBRATION_BYTES {
+            return Err(too_large(text.len() as u64));
+        }
+        io::parse_calibration(&text).map_err(|(line, what)| Error::Calibration {
             path: path.to_path_buf(),
             line,
             what,
@@ -258,22 +357,22 @@ impl Camera {
     pub fn from_calibration_str(
         text: &str,
     ) -> std::result::Result<Self, (usize, CalibrationIssue)> {
-        opencv_io::parse_calibration(text)
+        io::parse_calibration(text)
     }
 
     /// The OpenCV FileStorage YAML text of this camera.
     pub fn to_opencv_yaml(&self) -> String {
-        opencv_io::write_yaml(self)
+        io::write_yaml(self)
     }
 
     /// The OpenCV FileStorage XML text of this camera.
     pub fn to_opencv_xml(&self) -> String {
-        opencv_io::write_xml(self)
+        io::write_xml(self)
     }
 
     /// The JSON form ([`CameraJson`]).
     pub fn to_json(&self) -> String {
-        opencv_io::write_json(self)
+        io::write_json(self)
     }
 }
 
@@ -327,5 +426,92 @@ mod tests {
         assert_relative_eq!(px.y, h.y / h.z, epsilon = 1e-12);
         assert!(c.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
         assert!(Camera::new(-1.0, 1.0, 0.0, 0.0, 10, 10).is_err());
+    }
+
+    #[test]
+    fn implausible_parameters_are_refused_naming_the_range() {
+        let bad = |c: Camera| c.validate().expect_err("implausible");
+        let base = cam();
+        for (fx, name) in [(1e-300, "fx"), (1e308, "fx"), (f64::NAN, "fx"), (0.5, "fx")] {
+            let (n, _, reason) = bad(Camera { fx, fy: fx, ..base });
+            assert_eq!(n, name);
+            assert!(reason.contains("1 to 1e6 px"), "{reason}");
+        }
+        assert_eq!(bad(Camera { fx: 5000.0, ..base }).0, "fx/fy");
+        for (cx, ok) in [
+            (-1288.0, true),
+            (2.0 * 1288.0, true),
+            (-1289.0, false),
+            (1e9, false),
+        ] {
+            assert_eq!(Camera { cx, ..base }.validate().is_ok(), ok, "cx = {cx}");
+        }
+        let d = base.distortion;
+        let (n, _, reason) = bad(base.with_distortion(Distortion { k1: 1e300, ..d }));
+        assert_eq!(n, "k1");
+        assert!(reason.contains("-1000 to 1000"));
+        assert_eq!(
+            bad(base.with_distortion(Distortion {
+                k6: f64::INFINITY,
+                ..d
+            }))
+            .0,
+            "k6"
+        );
+        assert_eq!(
+            bad(base.with_distortion(Distortion { p2: 2.0, ..d })).0,
+            "p2"
+        );
+        assert_eq!(
+            bad(Camera {
+                width: 20_000,
+                ..base
+            })
+            .0,
+            "image_width"
+        );
+        assert_eq!(
+            bad(Camera {
+                width: 10_000,
+                height: 10_000,
+                cx: 5000.0,
+                cy: 5000.0,
+                ..base
+            })
+            .0,
+            "image_width*image_height"
+        );
+        // The reasons state the constants' values.
+        assert_eq!(FOCAL_RANGE_PX, (1.0, 1.0e6));
+        assert_eq!((MAX_FOCAL_ASPECT, PRINCIPAL_POINT_MARGIN), (4.0, 1.0));
+        assert_eq!(
+            (MAX_RADIAL_COEFFICIENT, MAX_TANGENTIAL_COEFFICIENT),
+            (1e3, 1.0)
+        );
+        assert_eq!(
+            (
+                crate::sequence::MAX_IMAGE_SIDE_PX,
+                crate::sequence::MAX_IMAGE_PIXELS
+            ),
+            (16_384, 40_000_000)
+        );
+    }
+
+    #[test]
+    fn oversized_calibration_file_is_refused_before_reading() {
+        let d = tempfile::tempdir().expect("tempdir");
+        let p = d.path().join("big.yml");
+        let f = std::fs::File::create(&p).expect("create");
+        f.set_len(MAX_CALIBRATION_BYTES + 1).expect("sparse file");
+        match Camera::from_file(&p) {
+            Err(Error::FileTooLarge { size, limit, .. }) => {
+                assert_eq!(
+                    (size, limit),
+                    (MAX_CALIBRATION_BYTES + 1, MAX_CALIBRATION_BYTES)
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(Camera::from_file(d.path()), Err(Error::Io { .. })));
     }
 }
