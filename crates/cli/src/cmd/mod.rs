@@ -10,6 +10,7 @@ pub mod detect;
 pub mod dims;
 pub mod gen_data;
 pub mod inspect;
+pub mod markers;
 pub mod mocap;
 pub mod model;
 pub mod render;
