@@ -1,8 +1,9 @@
 //! `handsynth`: personalised kinematic hand models from camera images.
 //!
 //! Each subcommand lives in its own module under `cmd/`; this file only declares the
-//! [`Command`] enum and dispatches. Errors are reported with their full cause chain and exit
-//! code 1.
+//! [`Command`] enum and dispatches. Exit status: 0 finished, 1 an error (reported with its
+//! full cause chain), 2 a bad command line (clap), 130 ([`cmd::EXIT_INTERRUPTED`]) a run
+//! stopped by Ctrl-C, SIGTERM or SIGHUP after writing its best result so far.
 
 use std::process::ExitCode;
 
@@ -49,8 +50,6 @@ enum Command {
     Solve(cmd::solve::Args),
     Dims(cmd::dims::Args),
     Demo(cmd::demo::Args),
-    Markers(cmd::markers::Args),
-    Mocap(cmd::mocap::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -66,8 +65,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => cmd::solve::run(a),
         Command::Dims(a) => cmd::dims::run(a),
         Command::Demo(a) => cmd::demo::run(a),
-        Command::Markers(a) => cmd::markers::run(a),
-        Command::Mocap(a) => cmd::mocap::run(a),
     }
 }
 
@@ -83,6 +80,10 @@ fn main() -> ExitCode {
         };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.chain().any(|c| c.is::<cmd::Interrupted>()) => {
+            eprintln!("{e}");
+            ExitCode::from(cmd::EXIT_INTERRUPTED)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             for cause in e.chain().skip(1) {

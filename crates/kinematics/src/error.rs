@@ -44,6 +44,29 @@ pub enum Error {
         /// serde_json's message (with line and column).
         source: serde_json::Error,
     },
+    /// A path that is there but is not a regular file (a folder, a FIFO, a device, a
+    /// symbolic link to nothing) where a file was expected. Detected from the file's
+    /// metadata, before opening it (opening a FIFO would block).
+    #[error("{}: is {found}, expected a regular file", path.display())]
+    NotAFile {
+        /// The path.
+        path: PathBuf,
+        /// What it is instead.
+        found: String,
+    },
+    /// A file or value beyond one of the stated limits ([`crate::limits`],
+    /// `docs/LIMITS.md`).
+    #[error("{context}: {what} is {value}, over the limit of {limit}")]
+    Limit {
+        /// Where (file, line, frame, branch, joint).
+        context: String,
+        /// What was measured.
+        what: String,
+        /// Its value.
+        value: String,
+        /// The limit it broke.
+        limit: String,
+    },
     /// Inconsistent data: counts that do not match, etc.
     #[error("{context}: {message}")]
     Data {

@@ -11,6 +11,8 @@
 //! * [`gen`]: synthetic tasks as the thesis's `gen_data` (App. D.3) and personalised subjects.
 //! * [`io`]: JSON (`handsynth.model/1`, `handsynth.task/1`), the thesis's text format
 //!   (App. D.2), URDF. Bad input is refused with the file, line and what was expected.
+//! * [`limits`]: file sizes, nesting depth and plausible ranges enforced on input
+//!   (`docs/LIMITS.md`).
 //! * Units: mm, rad. Joint order everywhere: common joints, then each branch's, proximal to
 //!   distal.
 //!
@@ -24,6 +26,7 @@ mod fk;
 pub mod gen;
 pub mod hand;
 pub mod io;
+pub mod limits;
 mod model;
 pub mod task;
 

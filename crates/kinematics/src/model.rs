@@ -4,6 +4,7 @@
 use handsynth_dualquat::{DualQuat, Line};
 use serde::{Deserialize, Serialize};
 
+use crate::limits::{MAX_ANGLE_RAD, MAX_TRANSLATION_MM};
 use crate::Error;
 
 /// One revolute joint: its axis as a Plücker line in the model's reference configuration
@@ -64,8 +65,11 @@ pub struct TreeModel {
 }
 
 impl TreeModel {
-    /// Checks names, counts and numbers: at least one branch, unique branch names, finite axes
-    /// satisfying the Plücker constraints, `lower <= upper`, unit tool poses.
+    /// Checks names, counts and numbers: at least one branch, unique non-empty branch names,
+    /// joint names unique within their chain (the common chain, each branch), finite axes satisfying
+    /// the Plücker constraints within [`MAX_TRANSLATION_MM`] of the origin, finite limits with
+    /// `lower <= upper` and magnitudes within [`MAX_ANGLE_RAD`], unit tool poses within
+    /// [`MAX_TRANSLATION_MM`] of the origin.
     pub fn validate(&self) -> Result<(), Error> {
         if self.branches.is_empty() {
             return Err(Error::InvalidModel(
@@ -73,9 +77,12 @@ impl TreeModel {
             ));
         }
         for (i, b) in self.branches.iter().enumerate() {
-            if self.branches[..i].iter().any(|o| o.name == b.name) {
+            if b.name.is_empty() {
+                return Err(Error::InvalidModel(format!("branch {i} has an empty name")));
+            }
+            if let Some(first) = self.branches[..i].iter().position(|o| o.name == b.name) {
                 return Err(Error::InvalidModel(format!(
-                    "branch name `{}` appears twice",
+                    "branch name `{}` appears twice (branches {first} and {i}); branch names must be unique",
                     b.name
                 )));
             }
@@ -84,6 +91,30 @@ impl TreeModel {
                     "branch `{}`: tool pose is not a finite unit dual quaternion",
                     b.name
                 )));
+            }
+            let t = crate::limits::norm(&b.tool.translation());
+            if t > MAX_TRANSLATION_MM {
+                return Err(Error::Limit {
+                    context: format!("invalid model: branch `{}`", b.name),
+                    what: "the tool pose's distance from the origin".into(),
+                    value: format!("{} mm", crate::io::braces::fmt_num(t)),
+                    limit: format!("{MAX_TRANSLATION_MM} mm"),
+                });
+            }
+        }
+        let chains = std::iter::once(("the common chain".to_string(), &self.common)).chain(
+            self.branches
+                .iter()
+                .map(|b| (format!("branch `{}`", b.name), &b.joints)),
+        );
+        for (chain, joints) in chains {
+            for (i, j) in joints.iter().enumerate() {
+                if joints[..i].iter().any(|o| o.name == j.name) {
+                    return Err(Error::InvalidModel(format!(
+                        "joint name `{}` appears twice in {chain}; joint names must be unique within a chain",
+                        j.name
+                    )));
+                }
             }
         }
         for (chain, j) in self.joints_with_chain() {
@@ -94,11 +125,32 @@ impl TreeModel {
                     j.name
                 )));
             }
+            let d = crate::limits::norm(j.axis.moment());
+            if d > MAX_TRANSLATION_MM {
+                return Err(Error::Limit {
+                    context: format!("invalid model: {chain} joint `{}`", j.name),
+                    what: "the axis's distance from the origin (|moment|)".into(),
+                    value: format!("{} mm", crate::io::braces::fmt_num(d)),
+                    limit: format!("{MAX_TRANSLATION_MM} mm"),
+                });
+            }
             if j.lower > j.upper || !j.lower.is_finite() || !j.upper.is_finite() {
                 return Err(Error::InvalidModel(format!(
                     "{chain} joint `{}`: limits [{}, {}] are not an interval",
                     j.name, j.lower, j.upper
                 )));
+            }
+            let big = j.lower.abs().max(j.upper.abs());
+            if big > MAX_ANGLE_RAD {
+                return Err(Error::Limit {
+                    context: format!(
+                        "invalid model: {chain} joint `{}` (limits [{}, {}])",
+                        j.name, j.lower, j.upper
+                    ),
+                    what: "the larger limit's magnitude".into(),
+                    value: format!("{} rad", crate::io::braces::fmt_num(big)),
+                    limit: format!("{MAX_ANGLE_RAD:.6} rad (4π)"),
+                });
             }
         }
         Ok(())

@@ -4,6 +4,7 @@
 use handsynth_dualquat::DualQuat;
 use serde::{Deserialize, Serialize};
 
+use crate::limits::{MAX_ANGLE_RAD, MAX_TRANSLATION_MM};
 use crate::{Error, TreeModel};
 
 /// The schema tag written into every task file.
@@ -126,8 +127,11 @@ impl Task {
         self.poses.first().map_or(0, Vec::len)
     }
 
-    /// Checks the schema tag, that every branch has the same number of frames, and that every
-    /// pose is a finite unit dual quaternion. `context` names the source in messages.
+    /// Checks the schema tag, that there is at least one branch and one frame, that branch
+    /// names are unique, that every branch has the same number of frames, that every pose is
+    /// a finite unit dual quaternion within [`MAX_TRANSLATION_MM`] of the origin, and the
+    /// truth (a valid model, finite angles within [`MAX_ANGLE_RAD`]). `context` names the
+    /// source in messages.
     pub fn validate(&self, context: &str) -> Result<(), Error> {
         let err = |message: String| Error::Data {
             context: context.to_string(),
@@ -146,7 +150,24 @@ impl Task {
                 self.poses.len()
             )));
         }
+        if self.branches.is_empty() {
+            return Err(err(
+                "the task has no branches; a task needs at least one branch with poses".into(),
+            ));
+        }
+        for (i, b) in self.branches.iter().enumerate() {
+            if let Some(first) = self.branches[..i].iter().position(|o| o == b) {
+                return Err(err(format!(
+                    "branch name `{b}` appears twice (branches {first} and {i}); branch names must be unique"
+                )));
+            }
+        }
         let m = self.n_frames();
+        if m == 0 {
+            return Err(err(
+                "the task has no frames; a task needs at least one frame of poses".into(),
+            ));
+        }
         for (b, p) in self.branches.iter().zip(&self.poses) {
             if p.len() != m {
                 return Err(err(format!(
@@ -161,6 +182,15 @@ impl Task {
                             "branch `{b}`, frame {f}: pose is not a finite unit dual quaternion"
                         )));
                     }
+                    let t = crate::limits::norm(&q.translation());
+                    if t > MAX_TRANSLATION_MM {
+                        return Err(Error::Limit {
+                            context: format!("{context}: branch `{b}`, frame {f}"),
+                            what: "the pose's translation |t|".into(),
+                            value: format!("{} mm", crate::io::braces::fmt_num(t)),
+                            limit: format!("{MAX_TRANSLATION_MM} mm"),
+                        });
+                    }
                 }
             }
         }
@@ -172,7 +202,9 @@ impl Task {
             )));
         }
         if let Some(t) = &self.truth {
-            t.model.validate()?;
+            t.model
+                .validate()
+                .map_err(|e| err(format!("truth model: {e}")))?;
             if t.angles.len() != m {
                 return Err(err(format!(
                     "truth has angles for {} frames, the task has {m}",
@@ -186,6 +218,16 @@ impl Task {
                         a.len(),
                         t.model.dof()
                     )));
+                }
+                for (j, &x) in a.iter().enumerate() {
+                    if !x.is_finite() || x.abs() > MAX_ANGLE_RAD {
+                        return Err(Error::Limit {
+                            context: format!("{context}: truth frame {f}, joint {j}"),
+                            what: "the angle's magnitude".into(),
+                            value: format!("{} rad", crate::io::braces::fmt_num(x)),
+                            limit: format!("{MAX_ANGLE_RAD:.6} rad (4π, finite)"),
+                        });
+                    }
                 }
             }
         }

@@ -3,7 +3,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -51,12 +50,15 @@ levels, and writes noise.csv and noise.png (final axis errors against the noise 
 OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
 <finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
 hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
-determine are reported as such, never as measured. Ctrl-C stops and keeps the best so far.",
+determine are reported as such, never as measured. OUT is checked before the solve starts, \
+written as a whole (into a staging folder beside it, then moved into place; an existing OUT is \
+replaced as a whole). Ctrl-C or SIGTERM stops and writes the best so far (exit status 130).",
     after_help = "EXAMPLES:\n    \
 handsynth gen-data --subject -o task.json && handsynth solve task.json -o fit\n    \
 handsynth solve -f index,middle thesis_folder -o fit --truth truth.json\n    \
 handsynth solve --jacobian fd --linear dense task.json -o fit_minpack\n\n\
-EXIT STATUS:\n    0 solved, 1 bad data, too few frames or failure, 2 bad command line."
+EXIT STATUS:\n    0 solved, 1 bad data, too few frames or failure, 2 bad command line, 130 interrupted \
+(Ctrl-C or SIGTERM; the best so far written)."
 )]
 pub struct Args {
     /// Task JSON or thesis-format folder.
@@ -449,11 +451,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             })
             .collect();
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
-    }
+    let stop = super::stop_flag();
     let noise = NoiseOptions {
         rot: a.noise_rot,
         trans: a.noise_trans,
@@ -464,8 +462,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     // A negative or NaN sigma is an error, not "no noise".
     noise.validate()?;
+    // OUT is checked (and a staging folder beside it made) before the work starts; every
+    // file is written into the staging folder, which replaces OUT as a whole at the end.
+    let out_dir = super::OutDir::prepare(&a.out)?;
+    let a = Args {
+        out: out_dir.path().to_path_buf(),
+        ..a
+    };
     if noise.any() {
-        return run_noise(&a, &task, &opts, &noise, &stop);
+        return run_noise(&a, &task, &opts, &noise, &stop, out_dir);
     }
     let start = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
@@ -507,8 +512,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
     let names = sol.problem.model.qualified_joint_names();
     // With --posterior the maximum a posteriori fit is the one written.
     let map = match &sol.posterior {
@@ -609,16 +612,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
-    // A previous run's alternatives in the same folder would read as this run's.
-    if let Ok(entries) = std::fs::read_dir(&a.out) {
-        for e in entries.flatten() {
-            let n = e.file_name().to_string_lossy().into_owned();
-            if n.starts_with("alternative_") && n.ends_with(".json") {
-                std::fs::remove_file(e.path())
-                    .with_context(|| format!("cannot remove the stale {}", e.path().display()))?;
-            }
-        }
-    }
     for (name, alt) in alternatives.iter().zip(&sol.alternatives) {
         let m = handsynth_synth::fitted_model(&sol.problem, alt, &sol.initial);
         super::write_atomic(&a.out.join(name), io::model_to_json(&m).as_bytes())?;
@@ -642,7 +635,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "{}: {} frames, fingers {}; cost {:.3e}, RMS nail error {:.3e} mm / {:.3e} rad; {:?} after {} iterations ({} attempt(s)) in {:.2} s{}",
         a.data.display(), task.n_frames(), task.branches.join(","), fit.cost, fit.rms.0, fit.rms.1,
         summary.termination, summary.iterations, sol.attempts, sol.seconds,
-        if sol.stopped { " (stopped by Ctrl-C: best so far written)" } else { "" }
+        if sol.stopped { " (stopped by Ctrl-C or SIGTERM: best so far written)" } else { "" }
     );
     if sol.exact_fits > 1 {
         let _ = writeln!(
@@ -705,8 +698,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "against the truth: max direction error {md:.3e} rad, max position error {mp:.3e} mm"
         );
     }
-    let _ = writeln!(s, "wrote {}", a.out.display());
-    super::write_output(None, &s)
+    let out = out_dir.target().to_path_buf();
+    let replaced = out_dir.commit()?;
+    let _ = writeln!(s, "{}", wrote_line(&out, replaced));
+    super::write_output(None, &s)?;
+    if sol.stopped {
+        return Err(super::Interrupted { out }.into());
+    }
+    Ok(())
+}
+
+/// "wrote OUT", saying when a previous OUT was replaced (as a whole).
+pub(crate) fn wrote_line(out: &Path, replaced: bool) -> String {
+    if replaced {
+        format!(
+            "wrote {} (replacing its previous content as a whole)",
+            out.display()
+        )
+    } else {
+        format!("wrote {}", out.display())
+    }
 }
 
 /// `--variability LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]` (degrees for the angles).
@@ -773,6 +784,7 @@ fn run_noise(
     opts: &SolveOptions,
     noise: &NoiseOptions,
     stop: &AtomicBool,
+    out_dir: super::OutDir,
 ) -> anyhow::Result<()> {
     if task.truth.is_none() && !a.finger.is_empty() {
         bail!(
@@ -813,8 +825,7 @@ truth, and this task has none (write it with `handsynth gen-data`, which embeds 
     })
     .with_context(|| format!("noise experiment on {}", a.data.display()))?;
     bar.finish_and_clear();
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
+    let stopped = stop.load(Ordering::SeqCst);
     let mut csv = String::from(
         "level,repetition,sigma_rot_rad,sigma_trans_mm,sigma_angle_rad,initial_cost,final_cost,\
 initial_max_dir_err_rad,initial_max_pos_err_mm,max_dir_err_rad,max_pos_err_mm,mean_dir_err_rad,\
@@ -868,8 +879,14 @@ mean_pos_err_mm,iterations,termination,seconds\n",
             at.iter().map(|r| r.max_error.1).sum::<f64>() / n,
         );
     }
-    let _ = writeln!(s, "wrote {}", a.out.display());
-    super::write_output(None, &s)
+    let out = out_dir.target().to_path_buf();
+    let replaced = out_dir.commit()?;
+    let _ = writeln!(s, "{}", wrote_line(&out, replaced));
+    super::write_output(None, &s)?;
+    if stopped {
+        return Err(super::Interrupted { out }.into());
+    }
+    Ok(())
 }
 
 fn plot_noise(path: &Path, runs: &[NoiseRun], levels: usize) -> anyhow::Result<()> {

@@ -8,8 +8,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
@@ -24,7 +22,7 @@ use handsynth_synth::{check_frames, fitted_model, LmOptions, Prior, Problem};
 use serde::Serialize;
 
 /// `handsynth solve -S ga`: find exact solutions of the design equations by a hybrid GA.
-#[derive(Parser, Debug)]
+#[derive(Parser, Debug, Clone)]
 #[command(
     name = "handsynth solve -S ga",
     about = "Global search for every mechanism that moves like the data (hybrid GA)",
@@ -40,7 +38,14 @@ move exactly like the data but need not look like a hand (thesis Fig. 5.2); --in
 it with a prior (--prior) relaxed to zero, which picks the anatomical solution.\n\n\
 For a given --seed the result is identical whatever the number of threads. The whole state is \
 checkpointed atomically (every --checkpoint-every generations, every minute, at the end and on \
-Ctrl-C); --resume continues a run from its checkpoint exactly as if it had not stopped.\n\n\
+Ctrl-C or SIGTERM); --resume continues a run from its checkpoint exactly as if it had not \
+stopped. A fresh run refuses to replace an existing checkpoint unless --overwrite is given. A \
+checkpoint is checked in full on --resume (its options as the command line's, the counts and \
+lengths of its individuals, unit axis directions) and its stored errors are recomputed from \
+the genes; an edited or foreign one is refused with the place of the fault.\n\n\
+OUT is checked before the search starts. During the run it holds the live checkpoint; the \
+results are written into a staging folder beside OUT and moved into place as a whole at the \
+end (an existing OUT is replaced as a whole, the final checkpoint with it).\n\n\
 OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (the best solution), \
 summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
 Fig. 5.1), checkpoint.json and solutions/ (the --solutions K best distinct exact solutions, \
@@ -50,7 +55,8 @@ handsynth gen-data --subject --poses 27 -o task.json\n    \
 handsynth solve -S ga task.json -o ga_out -T 10m --seed 3 --solutions 5\n    \
 handsynth solve -S ga task.json -o ga_out --resume\n    \
 handsynth solve -S ga -f index,middle task.json -o im --keep-going -g 50\n\n\
-EXIT STATUS:\n    0 finished (target reached or a limit hit), 1 bad data or failure, 2 bad command line."
+EXIT STATUS:\n    0 finished (target reached or a limit hit), 1 bad data or failure, 2 bad command line, \
+130 interrupted (Ctrl-C or SIGTERM; the best so far and the checkpoint written)."
 )]
 pub struct Args {
     /// A handsynth.task/1 JSON file or a thesis-format folder.
@@ -149,6 +155,10 @@ pub struct Args {
     /// Continue the run saved in the checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Start a new run even though the checkpoint file exists, replacing it (without this a
+    /// fresh run refuses to: --resume continues the saved run).
+    #[arg(long, conflicts_with = "resume")]
+    pub overwrite: bool,
     /// Write the K best distinct exact solutions to OUT/solutions/.
     #[arg(long, default_value_t = 5)]
     pub solutions: usize,
@@ -234,7 +244,11 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
         Ok(a) => a,
         Err(e) => e.exit(),
     };
-    execute(&a).map(|_| ())
+    let r = execute(&a)?;
+    if r.termination == handsynth_synth::ga::GaTermination::Interrupted {
+        return Err(super::Interrupted { out: a.out }.into());
+    }
+    Ok(())
 }
 
 /// The best solution of a GA run, in the data's frame at its first frame's configuration.
@@ -305,11 +319,30 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         .with_context(|| format!("cannot place the reference model on {}", a.data.display()))?;
     let prior = (anatomical.is_some() && a.prior > 0.0)
         .then(|| Prior::new(reference.state.axes.clone(), a.prior));
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    let stop = super::stop_flag();
+    let opts = ga_options(a);
+    // The one check of GA options (the checkpoint's go through it too, on resume).
+    opts.validate()
+        .context("invalid GA options on the command line")?;
+    // OUT and the checkpoint are checked before any search (the LM seed included).
+    let out_dir = super::OutDir::prepare(&a.out)?;
+    let ck = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| a.out.join("checkpoint.json"));
+    if !a.resume && ck.exists() && !a.overwrite {
+        bail!(
+            "{}: a checkpoint of an earlier run is there; --resume continues that run, \
+--overwrite starts a new one and replaces it",
+            ck.display()
+        );
     }
+    let resume = if a.resume {
+        Some(GaState::load(&ck).with_context(|| format!("cannot resume from {}", ck.display()))?)
+    } else {
+        None
+    };
+    probe_checkpoint(&ck)?;
     // Synthesis I's whole default strategy (prior path, basin hopping) from the anatomical
     // model, with this run's seed: its fit joins the seeds, so the GA starts from the best
     // that LM finds (a resumed run already has its population).
@@ -339,7 +372,59 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
             .with_exact_seeds(exact)
             .with_prior_schedule(vec![a.prior, a.prior * 1e-2, 0.0]);
     }
-    let opts = GaOptions {
+    let threads = a.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the thread pool")?;
+    let start = Instant::now();
+    let bar = indicatif::ProgressBar::new(opts.generations);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    let outcome: GaOutcome = pool
+        .install(|| {
+            run(&ga, &opts, resume, Some(&ck), &stop, &mut |s| {
+                bar.set_position(s.generation);
+                bar.set_message(format!(
+                    "best fitness {:.3e}, {} distinct solution(s)",
+                    s.best_fitness, s.archived
+                ));
+                true
+            })
+        })
+        .with_context(|| format!("the GA failed on {}", a.data.display()))?;
+    bar.finish_and_clear();
+    // Every result goes into the staging folder, moved into place as a whole; the final
+    // checkpoint, when it lives in OUT, goes with them.
+    let staged = Args {
+        out: out_dir.path().to_path_buf(),
+        ..a.clone()
+    };
+    if let Some(rel) = inside(&ck, &a.out) {
+        let dst = staged.out.join(rel);
+        if let Some(d) = dst.parent() {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("cannot create folder {}", d.display()))?;
+        }
+        std::fs::copy(&ck, &dst)
+            .with_context(|| format!("cannot copy {} to {}", ck.display(), dst.display()))?;
+    }
+    let (result, mut text) = write_outputs(
+        &staged, &task, &original, &problem, &ga, &reference, &outcome, start,
+    )?;
+    let replaced = out_dir.commit()?;
+    let _ = writeln!(text, "{}", super::solve::wrote_line(&a.out, replaced));
+    super::write_output(None, &text)?;
+    Ok(result)
+}
+
+/// The GA options of the command line.
+fn ga_options(a: &Args) -> GaOptions {
+    GaOptions {
         population: a.popsize,
         generations: a.generations,
         elite_fraction: a.elite,
@@ -367,47 +452,37 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         checkpoint_every: Some(Duration::from_secs(60)),
         archive_tolerance: a.distinct_tol,
         ..GaOptions::default()
-    };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create folder {}", a.out.display()))?;
-    let ck = a
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| a.out.join("checkpoint.json"));
-    let resume = if a.resume {
-        Some(GaState::load(&ck).with_context(|| format!("cannot resume from {}", ck.display()))?)
-    } else {
-        None
-    };
-    let threads = a.threads.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the thread pool")?;
-    let start = Instant::now();
-    let bar = indicatif::ProgressBar::new(opts.generations);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-    );
-    let outcome: GaOutcome = pool
-        .install(|| {
-            run(&ga, &opts, resume, Some(&ck), &stop, &mut |s| {
-                bar.set_position(s.generation);
-                bar.set_message(format!(
-                    "best fitness {:.3e}, {} distinct solution(s)",
-                    s.best_fitness, s.archived
-                ));
-                true
-            })
-        })
-        .with_context(|| format!("the GA failed on {}", a.data.display()))?;
-    bar.finish_and_clear();
-    write_outputs(
-        a, &task, &original, &problem, &ga, &reference, &outcome, start,
-    )
+    }
+}
+
+/// Checks before the search that the checkpoint can be written where it goes (its folder
+/// created, a file written and removed there), so that the first save cannot fail.
+fn probe_checkpoint(ck: &Path) -> anyhow::Result<()> {
+    if ck.is_dir() {
+        bail!("checkpoint {}: is a folder, not a file", ck.display());
+    }
+    if let Some(d) = ck.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).with_context(|| {
+            format!(
+                "checkpoint {}: cannot create its folder {}",
+                ck.display(),
+                d.display()
+            )
+        })?;
+    }
+    let probe = ck.with_extension("tmp");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("checkpoint {}: cannot write there", ck.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// `path`'s place relative to the folder `dir` when it lies inside it (however either is
+/// spelled: both resolved), else `None`.
+fn inside(path: &Path, dir: &Path) -> Option<PathBuf> {
+    let parent = std::fs::canonicalize(path.parent()?).ok()?;
+    let dir = std::fs::canonicalize(dir).ok()?;
+    Some(parent.strip_prefix(&dir).ok()?.join(path.file_name()?))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -420,7 +495,7 @@ fn write_outputs(
     reference: &handsynth_synth::Initial,
     outcome: &GaOutcome,
     start: Instant,
-) -> anyhow::Result<GaResult> {
+) -> anyhow::Result<(GaResult, String)> {
     let st = &outcome.state;
     let best = ga.decode(&st.best.x);
     let model = fitted_model(problem, &best, reference);
@@ -550,19 +625,20 @@ fn write_outputs(
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "wrote {}", a.out.display());
-    super::write_output(None, &s)?;
-    Ok(GaResult {
-        names,
-        lines: best.lines(),
-        points: best.axes.iter().map(|x| x.point).collect(),
-        best_error: st.best.error,
-        best_fitness: st.best.inverse_fitness(),
-        generations: st.generation,
-        seconds: st.elapsed_secs,
-        termination: outcome.termination,
-        distinct_solutions: st.archive.len(),
-    })
+    Ok((
+        GaResult {
+            names,
+            lines: best.lines(),
+            points: best.axes.iter().map(|x| x.point).collect(),
+            best_error: st.best.error,
+            best_fitness: st.best.inverse_fitness(),
+            generations: st.generation,
+            seconds: st.elapsed_secs,
+            termination: outcome.termination,
+            distinct_solutions: st.archive.len(),
+        },
+        s,
+    ))
 }
 
 fn plot_fitness(path: &Path, st: &GaState) -> anyhow::Result<()> {

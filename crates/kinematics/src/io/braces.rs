@@ -1,9 +1,12 @@
 //! A reader for the thesis's brace-delimited lists (App. D.2): `{1, 2.5, -3e-4}`, nested
 //! `{{..}, {..}}`, one top-level list per record (usually per line). Hand-written because the
 //! format is this small; every error names the file, the line and what was expected.
+//! Nesting deeper than [`MAX_BRACE_DEPTH`] is refused before the reader recurses into it, so
+//! `{{{{…` cannot overflow the stack.
 
 use std::path::{Path, PathBuf};
 
+use crate::limits::MAX_BRACE_DEPTH;
 use crate::Error;
 
 /// A parsed value with the 1-based line it starts on.
@@ -115,7 +118,7 @@ pub(crate) fn parse_records(path: &Path, text: &str) -> Result<Vec<Node>, Error>
         p.skip_ws_and(b',');
         match p.peek() {
             None => break,
-            Some(b'{') => out.push(p.list()?),
+            Some(b'{') => out.push(p.list(1)?),
             Some(c) => {
                 return Err(ctx.err(
                     p.line,
@@ -165,7 +168,8 @@ impl Parser<'_> {
         self.skip_ws_and(b' ');
     }
 
-    fn list(&mut self) -> Result<Node, Error> {
+    /// A brace list at nesting level `depth` (1 for a record); its `{` is next.
+    fn list(&mut self, depth: usize) -> Result<Node, Error> {
         let start = self.line;
         self.i += 1; // `{`
         let mut items = Vec::new();
@@ -177,7 +181,15 @@ impl Parser<'_> {
         loop {
             self.skip_ws();
             match self.peek() {
-                Some(b'{') => items.push(self.list()?),
+                Some(b'{') if depth >= MAX_BRACE_DEPTH => {
+                    return Err(Error::Limit {
+                        context: format!("{}:{}", self.ctx.path.display(), self.line),
+                        what: "the nesting depth of brace lists".into(),
+                        value: format!("more than {MAX_BRACE_DEPTH}"),
+                        limit: format!("{MAX_BRACE_DEPTH} levels (the format needs 3)"),
+                    })
+                }
+                Some(b'{') => items.push(self.list(depth + 1)?),
                 Some(_) => items.push(self.number()?),
                 None => {
                     return Err(self.ctx.err(
@@ -277,6 +289,27 @@ mod tests {
         assert!(e.contains("expected a number, found `x`"), "{e}");
         let e = p("1, 2").expect_err("no braces").to_string();
         assert!(e.contains("start of a record"), "{e}");
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_not_a_stack_overflow() {
+        // The reproduction: 20,000 opening braces (an abort before the limit).
+        let e = p(&"{".repeat(20_000)).expect_err("deep").to_string();
+        assert!(
+            e.contains("t.txt:1") && e.contains("nesting depth") && e.contains("16 levels"),
+            "{e}"
+        );
+        // And on a later line, closed properly: still refused, at its line.
+        let deep = format!("{{1}}\n{}{}", "{".repeat(40), "}".repeat(40));
+        let e = p(&deep).expect_err("deep").to_string();
+        assert!(e.contains("t.txt:2") && e.contains("over the limit"), "{e}");
+        // Exactly at the limit is fine.
+        let ok = format!(
+            "{}1{}",
+            "{".repeat(MAX_BRACE_DEPTH),
+            "}".repeat(MAX_BRACE_DEPTH)
+        );
+        assert_eq!(p(&ok).expect("at the limit").len(), 1);
     }
 
     #[test]

@@ -29,6 +29,7 @@ use handsynth_dualquat::{DualQuat, Line};
 use nalgebra::{Matrix4, Vector3};
 
 use super::braces::{fmt_num, parse_records, Ctx, Node};
+use crate::limits::{MAX_TASK_FILE_BYTES, MAX_TRANSLATION_MM};
 use crate::{axes_at, nominal_hand, Error, Finger, Task, TreeModel, Truth};
 
 /// The angles file name.
@@ -43,8 +44,9 @@ fn io_err(path: &Path, source: std::io::Error) -> Error {
     }
 }
 
+/// One file of the folder: its size, type and encoding checked ([`super::read_text_limited`]).
 fn read_text(path: &Path) -> Result<String, Error> {
-    std::fs::read_to_string(path).map_err(|e| io_err(path, e))
+    super::read_text_limited(path, MAX_TASK_FILE_BYTES, "a thesis-format file")
 }
 
 /// Parses one 4×4 homogeneous matrix record into a pose.
@@ -56,6 +58,15 @@ fn parse_matrix(ctx: &Ctx, node: &Node) -> Result<DualQuat, Error> {
         for (j, x) in v.into_iter().enumerate() {
             m[(i, j)] = x;
         }
+    }
+    let t = crate::limits::norm(&Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]));
+    if t > MAX_TRANSLATION_MM {
+        return Err(Error::Limit {
+            context: format!("{}:{}", ctx.path.display(), node.line()),
+            what: "the matrix's translation |t|".into(),
+            value: format!("{} mm", crate::io::braces::fmt_num(t)),
+            limit: format!("{MAX_TRANSLATION_MM} mm"),
+        });
     }
     DualQuat::try_from_matrix4(&m).map_err(|e| {
         ctx.err(
@@ -170,11 +181,14 @@ pub fn read_thesis_dir(dir: &Path) -> Result<Task, Error> {
             found: format!("unknown finger name `{u}`"),
         });
     }
-    let fingers: Vec<Finger> = Finger::ALL
-        .iter()
-        .copied()
-        .filter(|f| dir.join(f.fk_file_name()).is_file())
-        .collect();
+    // Every expected name is looked at: one that is there but unusable (a folder, a FIFO, a
+    // dangling link) is an error, never skipped.
+    let mut fingers: Vec<Finger> = Vec::new();
+    for f in Finger::ALL {
+        if super::probe_file(&dir.join(f.fk_file_name()))? {
+            fingers.push(f);
+        }
+    }
     if fingers.is_empty() {
         return Err(Error::Data {
             context: dir.display().to_string(),
@@ -186,7 +200,7 @@ pub fn read_thesis_dir(dir: &Path) -> Result<Task, Error> {
 
     // Angles, if present: rows are joints, columns frames.
     let angles_path = dir.join(ANGLES_FILE);
-    let angles = if angles_path.is_file() {
+    let angles = if super::probe_file(&angles_path)? {
         Some(read_angles(&angles_path, &hand, &model)?)
     } else {
         None
@@ -242,7 +256,7 @@ pub fn read_thesis_dir(dir: &Path) -> Result<Task, Error> {
 
     // Axes, if present.
     let axes_path = dir.join(AXES_FILE);
-    let axes = if axes_path.is_file() {
+    let axes = if super::probe_file(&axes_path)? {
         Some(read_axes(&axes_path, &hand, &model)?)
     } else {
         None

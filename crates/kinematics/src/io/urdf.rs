@@ -40,6 +40,7 @@ use handsynth_dualquat::{DualQuat, Line};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 use super::geometry;
+use crate::limits::MAX_XML_DEPTH;
 use crate::{Branch, Error, Joint, TreeModel};
 
 /// Metres per model unit (mm).
@@ -269,7 +270,12 @@ pub fn model_to_urdf_with(
 }
 
 /// A model from URDF text (see the module docs). `path` names the source in errors.
+///
+/// Elements nested deeper than [`MAX_XML_DEPTH`] are refused by a streaming pre-scan
+/// ([`check_xml_depth`]) before the text reaches `urdf-rs`, whose XML parsers recurse once
+/// per element and would overflow the stack (an abort) on `<a><a><a>…`.
 pub fn model_from_urdf(text: &str, path: &Path) -> Result<TreeModel, Error> {
+    check_xml_depth(text, path)?;
     let robot = urdf_rs::read_from_string(text).map_err(|e| Error::Parse {
         path: path.to_path_buf(),
         line: 0,
@@ -439,6 +445,54 @@ pub fn model_from_urdf(text: &str, path: &Path) -> Result<TreeModel, Error> {
     Ok(m)
 }
 
+/// 1-based line of byte offset `at` in `text`.
+fn line_at(text: &str, at: u64) -> usize {
+    let at = usize::try_from(at).unwrap_or(usize::MAX).min(text.len());
+    1 + text.as_bytes()[..at]
+        .iter()
+        .filter(|&&c| c == b'\n')
+        .count()
+}
+
+/// Refuses XML whose elements nest deeper than [`MAX_XML_DEPTH`], or that is not well formed,
+/// with the line where it happens. A streaming pass of `quick-xml` (no recursion, no tree
+/// built), so it is cheap and safe on any input.
+pub fn check_xml_depth(text: &str, path: &Path) -> Result<(), Error> {
+    use quick_xml::events::Event;
+    let mut r = quick_xml::Reader::from_str(text);
+    let mut depth = 0usize;
+    loop {
+        match r.read_event() {
+            Ok(Event::Start(_)) => {
+                depth += 1;
+                if depth > MAX_XML_DEPTH {
+                    return Err(Error::Limit {
+                        context: format!(
+                            "{}:{}",
+                            path.display(),
+                            line_at(text, r.buffer_position())
+                        ),
+                        what: "the nesting depth of XML elements".into(),
+                        value: format!("more than {MAX_XML_DEPTH}"),
+                        limit: format!("{MAX_XML_DEPTH} levels"),
+                    });
+                }
+            }
+            Ok(Event::End(_)) => depth = depth.saturating_sub(1),
+            Ok(Event::Eof) => return Ok(()),
+            Ok(_) => {}
+            Err(e) => {
+                return Err(Error::Parse {
+                    path: path.to_path_buf(),
+                    line: line_at(text, r.error_position()),
+                    expected: "well-formed XML (a URDF robot description)".into(),
+                    found: e.to_string(),
+                })
+            }
+        }
+    }
+}
+
 fn branch_name(leaf: &str) -> String {
     leaf.strip_suffix("_nail")
         .or_else(|| leaf.strip_suffix("/nail"))
@@ -565,6 +619,38 @@ mod tests {
         assert_eq!(
             m.qualified_joint_names(),
             ["common/FE", "index/MCP-FE", "middle/MCP-FE"]
+        );
+    }
+
+    #[test]
+    fn deep_xml_is_refused_before_urdf_rs_sees_it() {
+        // The reproduction: 20,000 nested elements (a stack overflow in urdf-rs).
+        let deep = format!(
+            "<robot name=\"r\"><link name=\"b\"/>{}",
+            "<a>".repeat(20_000)
+        );
+        let e = model_from_urdf(&deep, Path::new("d.urdf"))
+            .expect_err("deep")
+            .to_string();
+        assert!(
+            e.contains("d.urdf:1") && e.contains("nesting depth of XML") && e.contains("64"),
+            "{e}"
+        );
+        // Exactly at the limit passes the pre-scan (the robot element is level 1).
+        let n = MAX_XML_DEPTH - 1;
+        let ok = format!(
+            "<robot name=\"r\">{}{}</robot>",
+            "<a>".repeat(n),
+            "</a>".repeat(n)
+        );
+        check_xml_depth(&ok, Path::new("ok.urdf")).expect("at the limit");
+        // Malformed XML is refused by the same pass, located.
+        let e = check_xml_depth("<robot>\n<link></joint></robot>", Path::new("m.urdf"))
+            .expect_err("mismatched")
+            .to_string();
+        assert!(
+            e.contains("m.urdf:2") && e.contains("well-formed XML"),
+            "{e}"
         );
     }
 
