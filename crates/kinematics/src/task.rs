@@ -49,27 +49,28 @@ pub fn check_covariance(c: &PoseCovariance) -> Result<(), String> {
             }
         }
     }
+    let m = nalgebra::Matrix6::from_fn(|i, j| c[i][j]);
     for i in 0..6 {
-        if c[i][i] <= 0.0 {
+        if m[(i, i)] <= 0.0 {
             return Err(format!(
                 "covariance diagonal entry ({i}, {i}) is {}, not positive",
-                c[i][i]
+                m[(i, i)]
             ));
         }
     }
     for i in 0..6 {
         for j in (i + 1)..6 {
-            let scale = (c[i][i] * c[j][j]).sqrt();
-            if (c[i][j] - c[j][i]).abs() > COVARIANCE_SYMMETRY_TOLERANCE * scale {
+            let scale = (m[(i, i)] * m[(j, j)]).sqrt();
+            if (m[(i, j)] - m[(j, i)]).abs() > COVARIANCE_SYMMETRY_TOLERANCE * scale {
                 return Err(format!(
                     "covariance is not symmetric: entry ({i}, {j}) is {} but ({j}, {i}) is {}",
-                    c[i][j], c[j][i]
+                    m[(i, j)],
+                    m[(j, i)]
                 ));
             }
         }
     }
-    let m = nalgebra::Matrix6::from_fn(|i, j| 0.5 * (c[i][j] + c[j][i]));
-    if m.cholesky().is_none() {
+    if ((m + m.transpose()) * 0.5).cholesky().is_none() {
         return Err("covariance is not positive definite (no Cholesky factorisation)".into());
     }
     Ok(())
