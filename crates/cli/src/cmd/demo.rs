@@ -48,8 +48,10 @@ synthesis from the nominal hand, and a comparison with the truth: every axis's d
 position error (measured at the fitted anchor point near the joint) next to the solver's \
 predicted standard deviation.\n\n\
 DIR receives model.json, model.urdf, axes.txt and anglesTest.txt (thesis format), truth.json, \
-tracked.json, camera.yml, errors.csv, convergence.png, axis_errors.png, pose_errors.png and \
-report.html (one self-contained page, the plots inlined), axes.json (fitted and true axes in the camera \
+tracked.json, camera.yml, errors.csv, dimensions.csv (link lengths of the nominal, true and \
+fitted hands), hand.png (the three hands drawn), convergence.png, axis_errors.png, \
+pose_errors.png and report.html (one self-contained page, the plots inlined, with what accuracy \
+to expect), axes.json (fitted and true axes in the camera \
 frame with their anchor points) and summary.json (the numbers of the summary), plus frames/ \
 with the rendered images, their truth.json (every frame's true nail poses in the camera frame), \
 camera.yml and labels.json (the first frame's finger positions, for `handsynth track \
@@ -57,7 +59,8 @@ camera.yml and labels.json (the first frame's finger positions, for `handsynth t
 With --ga, the hybrid GA search (`handsynth solve -S ga --init nominal`) runs on the tracked \
 poses after LM; its files go to DIR/ga and the report shows its fitness curve and its axis \
 errors next to LM's.",
-    after_help = "EXAMPLES:\n    \
+    after_help = "(-h shows the common options, --help all of them.)",
+    after_long_help = "EXAMPLES:\n    \
 handsynth demo\n    \
 handsynth demo --seed 3 --frames 200 -o demo3\n    \
 handsynth demo --width 640 --height 480 --frames 80 --select 30\n    \
@@ -94,7 +97,7 @@ pub struct Args {
     #[arg(long, default_value_t = 9.0)]
     pub marker_mm: f64,
     /// Fraction of each joint's range the motion uses (around the range's middle).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, hide_short_help = true)]
     pub range: f64,
     /// Focal length the tracker is TOLD, px (default: the true one). A wrong value shows how a
     /// miscalibrated camera corrupts the result.
@@ -105,7 +108,7 @@ pub struct Args {
     pub keep_frames: bool,
     /// LM restarts from perturbed angles when the fit is not exact (as `solve --restarts`; default:
     /// the solver's).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", hide_short_help = true)]
     pub restarts: Option<usize>,
     /// After LM, also run the hybrid GA search (`handsynth solve -S ga --init nominal`) on the
     /// tracked poses; its outputs go to DIR/ga.
@@ -115,13 +118,13 @@ pub struct Args {
     #[arg(long, value_name = "T", default_value = "60s", requires = "ga")]
     pub ga_time: String,
     /// GA generation limit (default: that of `solve -S ga`).
-    #[arg(long, value_name = "N", requires = "ga")]
+    #[arg(long, value_name = "N", requires = "ga", hide_short_help = true)]
     pub ga_generations: Option<u64>,
     /// GA population per island (default: that of `solve -S ga`).
-    #[arg(long, value_name = "N", requires = "ga")]
+    #[arg(long, value_name = "N", requires = "ga", hide_short_help = true)]
     pub ga_population: Option<usize>,
     /// GA islands (default: that of `solve -S ga`).
-    #[arg(long, value_name = "N", requires = "ga")]
+    #[arg(long, value_name = "N", requires = "ga", hide_short_help = true)]
     pub ga_islands: Option<usize>,
 }
 
@@ -1023,8 +1026,6 @@ fn run_ga(
         &a.seed.to_string(),
         "-T",
         &a.ga_time,
-        // A rerun of the demo starts the search afresh over the last one's checkpoint.
-        "--overwrite",
     ]
     .iter()
     .map(|s| s.to_string())
