@@ -1026,6 +1026,8 @@ fn run_ga(
         &a.seed.to_string(),
         "-T",
         &a.ga_time,
+        // A rerun of the demo starts the search afresh over the last one's checkpoint.
+        "--overwrite",
     ]
     .iter()
     .map(|s| s.to_string())
