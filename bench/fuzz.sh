@@ -82,8 +82,10 @@ BIN="$FUZZ_TARGET_DIR/$(rustc -vV | sed -n 's/^host: //p')/release"
 if [ "$SEEDS" = 1 ]; then
   for t in "${TARGETS[@]}"; do
     rm -rf "fuzz/corpus/$t"
-    HANDSYNTH_FUZZ_SEEDS="$ROOT/fuzz/corpus/$t" "$BIN/$t" >/dev/null 2>&1 || {
-      echo "fuzz.sh: $t could not write its seeds" >&2; exit 1; }
+    scratch=$(mktemp -d)
+    TMPDIR="$scratch" HANDSYNTH_FUZZ_SEEDS="$ROOT/fuzz/corpus/$t" "$BIN/$t" >/dev/null 2>&1 || {
+      rm -rf "$scratch"; echo "fuzz.sh: $t could not write its seeds" >&2; exit 1; }
+    rm -rf "$scratch"
     # The committed fixtures too, where they are files of this kind.
     case "$t" in
       thesis) { cat fixtures/thesis/indexFK.txt; printf '\n%%%%\n'; cat fixtures/thesis/axes.txt
