@@ -261,23 +261,42 @@ impl PySolution {
         identifiability_dict(py, &self.sol.identifiability)
     }
 
-    /// With ``posterior=True``: the maximum a posteriori fit under the variability prior, a
-    /// dict with ``model``, ``angles`` (m, r), ``cost`` and ``rms_position`` (without the
-    /// prior), ``pose_noise`` (mm), ``noise_given``, ``from_initial`` (the run that gave it
-    /// started from the initial model rather than the least-squares fit) and
-    /// ``identifiability`` (its ``std_devs`` are posterior standard deviations); or a str
-    /// saying why there is none (exact data, no noise estimate at the minimal number of
-    /// frames); None without ``posterior``.
+    /// With ``posterior=True``: always a dict, with the same keys whether or not the maximum
+    /// a posteriori fit under the variability prior was made: ``fitted`` (bool), ``reason``
+    /// (None when fitted, else a str saying why not: exact data, no noise estimate at the
+    /// minimal number of frames), ``model``, ``angles`` (m, r), ``cost`` and
+    /// ``rms_position`` (without the prior), ``pose_noise`` (mm), ``noise_given``,
+    /// ``from_initial`` (the run that gave it started from the initial model rather than the
+    /// least-squares fit) and ``identifiability`` (its ``std_devs`` are posterior standard
+    /// deviations), these None when not fitted. None without ``posterior=True``.
     #[getter]
     fn posterior<'py>(&self, py: Python<'py>) -> Result<Option<Bound<'py, PyAny>>> {
         let Some(p) = &self.sol.posterior else {
             return Ok(None);
         };
+        let d = PyDict::new(py);
         let p = match p {
             Ok(p) => p,
-            Err(why) => return Ok(Some(PyString::new(py, why).into_any())),
+            Err(why) => {
+                d.set_item("fitted", false)?;
+                d.set_item("reason", PyString::new(py, why))?;
+                for k in [
+                    "model",
+                    "angles",
+                    "cost",
+                    "rms_position",
+                    "pose_noise",
+                    "noise_given",
+                    "from_initial",
+                    "identifiability",
+                ] {
+                    d.set_item(k, py.None())?;
+                }
+                return Ok(Some(d.into_any()));
+            }
         };
-        let d = PyDict::new(py);
+        d.set_item("fitted", true)?;
+        d.set_item("reason", py.None())?;
         d.set_item("model", PyTreeModel(p.model.clone()))?;
         let r = p.model.dof();
         let data: Vec<f64> = p.angles.iter().flatten().copied().collect();

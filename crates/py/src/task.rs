@@ -115,7 +115,7 @@ pub struct PyTask(pub Task);
 #[pymethods]
 impl PyTask {
     #[new]
-    #[pyo3(signature = (branches, poses, *, pose_frame = "model", frame_names = None, covariances = None))]
+    #[pyo3(signature = (branches, poses, pose_frame = "model", *, frame_names = None, covariances = None))]
     fn new(
         branches: Vec<String>,
         poses: ArrayIn<'_>,

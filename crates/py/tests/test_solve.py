@@ -221,11 +221,17 @@ def test_posterior_fit_and_its_options(synthetic):
     sol = hs.solve(task, hs.nominal_hand(), posterior=True, **short)
     p = sol.posterior
     assert isinstance(p, dict), p
+    assert p["fitted"] is True and p["reason"] is None
     assert p["pose_noise"] > 0 and not p["noise_given"]
     assert p["angles"].shape == sol.angles.shape
     assert p["model"].dof == 26
     stds = p["identifiability"]["std_devs"]
     assert len(stds) == 26 and all(s[2] is None or s[2] > 0 for s in stds)
+    # Not fitted (here: the solve is stopped at once): the same dict, with the reason.
+    stopped = hs.solve(task, hs.nominal_hand(), posterior=True, progress=lambda p: True, **short)
+    q = stopped.posterior
+    assert isinstance(q, dict) and set(q) == set(p), q
+    assert q["fitted"] is False and "stopped" in q["reason"] and q["model"] is None
     given = hs.solve(task, hs.nominal_hand(), posterior=True, pose_noise=0.3, **short)
     assert given.posterior["noise_given"] and given.posterior["pose_noise"] == 0.3
     with pytest.raises(ValueError, match="posterior=True"):

@@ -25,6 +25,11 @@ def test_task_from_fk_output(hand):
     assert tt.truth_model == hand
     np.testing.assert_array_equal(tt.truth_angles, q)
     assert "observed=30/30" in repr(t)
+    # pose_frame is the third positional parameter, as the docs list it.
+    cam = hs.Task(hand.branches, poses, "camera")
+    assert cam.pose_frame == "camera"
+    with pytest.raises(TypeError):
+        hs.Task(hand.branches, poses, "camera", [f"img{i}.png" for i in range(6)])
 
 
 def test_missing_poses_are_nan(hand):

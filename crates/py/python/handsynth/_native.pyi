@@ -189,8 +189,8 @@ class Task:
         self,
         branches: Sequence[str],
         poses: ArrayLike,
-        *,
         pose_frame: str = "model",
+        *,
         frame_names: Optional[Sequence[str]] = None,
         covariances: Optional[ArrayLike] = None,
     ) -> None: ...
@@ -271,7 +271,7 @@ class Solution:
     @property
     def identifiability(self) -> Dict[str, Any]: ...
     @property
-    def posterior(self) -> Union[Dict[str, Any], str, None]: ...
+    def posterior(self) -> Optional[Dict[str, Any]]: ...
     def axis_errors(
         self, truth_axes: ArrayLike
     ) -> Tuple[List[str], NDArray[np.float64], NDArray[np.float64]]: ...
