@@ -34,10 +34,11 @@ APT_PACKAGES=(
     xvfb xauth          # scripts/test-native-viewer.sh, `handsynth view` without a display
     imagemagick         # screenshots of the Xvfb window (import)
     poppler-utils       # pdftoppm: rasterising printed marker sheets
+    librsvg2-bin        # rsvg-convert: rasterising the SVG marker sheets
     libosmesa6          # headless MuJoCo renders (MUJOCO_GL=osmesa)
 )
 # Commands the parts provide (what scripts/check-readme.sh accepts as installed by setup).
-TOOLS_APT=(cc gcc make pkg-config curl git python3 pip3 chromium Xvfb xvfb-run xauth import convert pdftoppm)
+TOOLS_APT=(cc gcc make pkg-config curl git python3 pip3 chromium Xvfb xvfb-run xauth import convert pdftoppm rsvg-convert)
 TOOLS_RUST=(cargo rustc rustup rustfmt cargo-fmt cargo-clippy)
 TOOLS_WEB=(wasm-bindgen)
 
