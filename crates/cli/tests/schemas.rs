@@ -238,7 +238,8 @@ fn task_and_model_files_match_their_schemas() {
     sc.invalid(
         "task",
         &with(&task, "/poses/0/0/real", json!([0.0, 0.0, 1.0])),
-        "/poses/0/0/real",
+        // Reported at the pose (neither a pose nor null).
+        "/poses/0/0",
         "a 3-element quaternion",
     );
     sc.invalid(
