@@ -200,7 +200,7 @@ fn bad_sizes_and_names_are_refused_clearly() {
     let out = dir.path().join("sheet.pdf");
     let cases: [(&[&str], &str); 5] = [
         (&["--size", "8px"], "`8px` is not a length"),
-        (&["--size", "-8mm"], "must be positive"),
+        (&["--size=-8mm"], "must be positive"),
         (&["--size", "8mm", "--border", "0.5mm"], "at least 12 %"),
         (
             &["--size", "8mm", "--count", "0"],
