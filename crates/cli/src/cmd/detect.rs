@@ -7,7 +7,7 @@ use handsynth_vision::marker::detect_markers;
 use handsynth_vision::sequence::load_gray;
 use serde::Serialize;
 
-use super::vision_common::{check_marker_size, load_camera, MarkerArgs, Method, Overlay};
+use super::vision_common::{load_camera, parse_marker_size, MarkerArgs, Method, Overlay};
 
 /// Find the square markers in one image and estimate their poses.
 #[derive(clap::Args, Debug)]
@@ -37,8 +37,8 @@ pub struct Args {
     /// Calibration file (OpenCV YAML/XML or JSON).
     #[arg(long, value_name = "CALIB")]
     pub camera: PathBuf,
-    /// Side of the marker's black square, mm.
-    #[arg(long, value_name = "MM")]
+    /// Side of the marker's black square, mm (0.1 to 1000).
+    #[arg(long, value_name = "MM", value_parser = parse_marker_size)]
     pub marker_size: f64,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -71,7 +71,6 @@ struct JsonOut {
 
 /// Runs the command.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    check_marker_size(a.marker_size)?;
     let camera = load_camera(&a.camera)?;
     let img =
         load_gray(&a.image).with_context(|| format!("cannot read image {}", a.image.display()))?;

@@ -9,7 +9,7 @@ use handsynth_kinematics::PoseFrame;
 use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::vision_common::{check_marker_size, load_camera};
+use super::vision_common::{load_camera, parse_marker_size};
 
 /// Render the nail markers of a task as a camera would see them.
 #[derive(clap::Args, Debug)]
@@ -41,8 +41,8 @@ pub struct Args {
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Side of the markers' black square, mm.
-    #[arg(long, value_name = "MM", default_value_t = 9.0)]
+    /// Side of the markers' black square, mm (0.1 to 1000).
+    #[arg(long, value_name = "MM", default_value_t = 9.0, value_parser = parse_marker_size)]
     pub marker_size: f64,
     /// Gaussian blur, px.
     #[arg(long, default_value_t = 0.6, value_name = "PX")]
@@ -63,9 +63,15 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    check_marker_size(a.marker_size)?;
-    if !(a.blur >= 0.0 && a.noise >= 0.0) || a.supersample == 0 {
-        bail!("--blur and --noise must be >= 0 and --supersample >= 1");
+    // Bounded so that the supersampled canvas and the blur kernel stay small.
+    if !(0.0..=100.0).contains(&a.blur) {
+        bail!("--blur must be 0 to 100 px, got {}", a.blur);
+    }
+    if !(0.0..=1.0).contains(&a.noise) {
+        bail!("--noise must be 0 to 1 (intensity), got {}", a.noise);
+    }
+    if !(1..=16).contains(&a.supersample) {
+        bail!("--supersample must be 1 to 16, got {}", a.supersample);
     }
     let camera = load_camera(&a.camera)?;
     let mut task =

@@ -13,7 +13,9 @@ use handsynth_vision::track::{
 };
 use serde::Serialize;
 
-use super::vision_common::{check_marker_size, load_camera, MarkerArgs, Method};
+use super::vision_common::{
+    load_camera, parse_marker_size, parse_max_reprojection, MarkerArgs, Method,
+};
 
 /// Output formats of `handsynth track`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -59,8 +61,8 @@ pub struct Args {
     /// Calibration file (OpenCV YAML/XML or JSON).
     #[arg(long, value_name = "CALIB")]
     pub camera: PathBuf,
-    /// Side of the marker's black square, mm.
-    #[arg(long, value_name = "MM")]
+    /// Side of the marker's black square, mm (0.1 to 1000).
+    #[arg(long, value_name = "MM", value_parser = parse_marker_size)]
     pub marker_size: f64,
     /// Output file (json) or folder (thesis).
     #[arg(short, long)]
@@ -72,7 +74,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub labels: Option<PathBuf>,
     /// Keep at most N frames chosen for conditioning and diversity (thesis §3.7).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = parse_select)]
     pub select: Option<usize>,
     /// Also write flagged (ambiguous, high-error) observations as poses.
     #[arg(long)]
@@ -86,8 +88,8 @@ pub struct Args {
     /// P4P solver.
     #[arg(long, value_enum, default_value_t = Method::Ippe)]
     pub method: Method,
-    /// Largest RMS reprojection error of a good observation, px.
-    #[arg(long, default_value_t = 1.0, value_name = "PX")]
+    /// Largest RMS reprojection error of a good observation, px (0.001 to 100).
+    #[arg(long, default_value_t = 1.0, value_name = "PX", value_parser = parse_max_reprojection)]
     pub max_reprojection: f64,
 }
 
@@ -116,7 +118,6 @@ struct ObsJson {
 
 /// Runs the command.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    check_marker_size(a.marker_size)?;
     let camera = load_camera(&a.camera)?;
     let seq = ImageSequence::open(&a.images)
         .with_context(|| format!("cannot open {}", a.images.display()))?;
@@ -215,12 +216,30 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         truth: None,
     };
     let observed: usize = task.poses.iter().flatten().filter(|p| p.is_some()).count();
+    // An empty task is a failed run, not a result: say why instead of writing it.
+    if keep.is_empty() && a.select.is_some() {
+        bail!(
+            "--select kept no frame of {total}: none has every finger observed with good \
+             quality, reprojection error <= {} px (--max-reprojection) and ambiguity <= {}",
+            a.max_reprojection,
+            SelectOptions::default().max_ambiguity
+        );
+    }
+    if keep.is_empty() && a.format == Format::Thesis {
+        bail!("no frame has all five fingers observed with good quality; the thesis format needs them");
+    }
+    if observed == 0 {
+        bail!(
+            "no good pose in any of the {total} frames ({} observations, none good with \
+             reprojection error <= {} px (--max-reprojection)); check --marker-size and the \
+             calibration, or use --keep-flagged",
+            frames.iter().map(|f| f.markers.len()).sum::<usize>(),
+            a.max_reprojection
+        );
+    }
     match a.format {
         Format::Json => write_task_json(&a.output, &task)?,
         Format::Thesis => {
-            if keep.is_empty() {
-                bail!("no frame has all five fingers observed with good quality; the thesis format needs them");
-            }
             thesis::write_thesis_dir(&a.output, &task)?;
         }
     }
@@ -236,6 +255,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         a.output.display()
     );
     Ok(())
+}
+
+/// clap value parser of `--select`: a frame count of at least 1.
+fn parse_select(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!(
+            "`{s}` is not a frame count (expected 1 to {})",
+            usize::MAX
+        )),
+    }
 }
 
 fn usable(f: &FrameObservation, finger: Finger, keep_flagged: bool) -> bool {

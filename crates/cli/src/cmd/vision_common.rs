@@ -93,12 +93,42 @@ pub fn load_camera(path: &Path) -> anyhow::Result<Camera> {
     Camera::from_file(path).with_context(|| format!("cannot read calibration {}", path.display()))
 }
 
-/// Checks the marker size given on the command line.
-pub fn check_marker_size(mm: f64) -> anyhow::Result<()> {
-    if !(mm.is_finite() && mm > 0.0) {
-        anyhow::bail!("--marker-size must be a positive number of millimetres, got {mm}");
+/// Accepted marker sides, mm (inclusive): a fingernail marker is about 9 mm; below 0.1 mm or
+/// above 1 m the poses are meaningless (a side of 1e308 mm overflows every translation).
+pub const MARKER_SIZE_RANGE_MM: (f64, f64) = (0.1, 1000.0);
+
+/// Accepted `--max-reprojection` thresholds, px (inclusive): corner noise is never below
+/// 0.001 px, and beyond 100 px any quadrilateral would pass.
+pub const MAX_REPROJECTION_RANGE_PX: (f64, f64) = (0.001, 100.0);
+
+/// Parses a number in `[lo, hi]` (NaN and infinities refused), naming the range and unit.
+fn parse_in_range(s: &str, (lo, hi): (f64, f64), unit: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number (expected {lo} to {hi} {unit})"))?;
+    if !(lo..=hi).contains(&v) {
+        return Err(format!(
+            "{v} is out of range (expected {lo} to {hi} {unit})"
+        ));
     }
+    Ok(v)
+}
+
+/// Checks a marker size that did not come through [`parse_marker_size`] (the demo's).
+pub fn check_marker_size(mm: f64) -> anyhow::Result<()> {
+    parse_marker_size(&mm.to_string()).map_err(|e| anyhow::anyhow!("marker size: {e}"))?;
     Ok(())
+}
+
+/// clap value parser of `--marker-size`: [`MARKER_SIZE_RANGE_MM`].
+pub fn parse_marker_size(s: &str) -> Result<f64, String> {
+    parse_in_range(s, MARKER_SIZE_RANGE_MM, "mm")
+}
+
+/// clap value parser of `--max-reprojection`: [`MAX_REPROJECTION_RANGE_PX`].
+pub fn parse_max_reprojection(s: &str) -> Result<f64, String> {
+    parse_in_range(s, MAX_REPROJECTION_RANGE_PX, "px")
 }
 
 /// An RGB overlay of a grey image.
