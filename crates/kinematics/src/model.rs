@@ -4,6 +4,7 @@
 use handsynth_dualquat::{DualQuat, Line};
 use serde::{Deserialize, Serialize};
 
+use crate::io::braces::fmt_num;
 use crate::limits::{MAX_ANGLE_RAD, MAX_TRANSLATION_MM};
 use crate::Error;
 
@@ -97,7 +98,7 @@ impl TreeModel {
                 return Err(Error::Limit {
                     context: format!("invalid model: branch `{}`", b.name),
                     what: "the tool pose's distance from the origin".into(),
-                    value: format!("{} mm", crate::io::braces::fmt_num(t)),
+                    value: format!("{} mm", fmt_num(t)),
                     limit: format!("{MAX_TRANSLATION_MM} mm"),
                 });
             }
@@ -130,14 +131,16 @@ impl TreeModel {
                 return Err(Error::Limit {
                     context: format!("invalid model: {chain} joint `{}`", j.name),
                     what: "the axis's distance from the origin (|moment|)".into(),
-                    value: format!("{} mm", crate::io::braces::fmt_num(d)),
+                    value: format!("{} mm", fmt_num(d)),
                     limit: format!("{MAX_TRANSLATION_MM} mm"),
                 });
             }
             if j.lower > j.upper || !j.lower.is_finite() || !j.upper.is_finite() {
                 return Err(Error::InvalidModel(format!(
                     "{chain} joint `{}`: limits [{}, {}] are not an interval",
-                    j.name, j.lower, j.upper
+                    j.name,
+                    fmt_num(j.lower),
+                    fmt_num(j.upper)
                 )));
             }
             let big = j.lower.abs().max(j.upper.abs());
@@ -145,10 +148,12 @@ impl TreeModel {
                 return Err(Error::Limit {
                     context: format!(
                         "invalid model: {chain} joint `{}` (limits [{}, {}])",
-                        j.name, j.lower, j.upper
+                        j.name,
+                        fmt_num(j.lower),
+                        fmt_num(j.upper)
                     ),
                     what: "the larger limit's magnitude".into(),
-                    value: format!("{} rad", crate::io::braces::fmt_num(big)),
+                    value: format!("{} rad", fmt_num(big)),
                     limit: format!("{MAX_ANGLE_RAD:.6} rad (4π)"),
                 });
             }

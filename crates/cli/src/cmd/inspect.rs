@@ -12,7 +12,10 @@ use handsynth_kinematics::{io, nominal_hand, Task, TreeModel};
     long_about = "Reads DATA, a task: a `handsynth.task/1` JSON file or a folder in the thesis's \
 text format (anglesTest.txt, axes.txt, <finger>FK.txt; App. D.2). Validates it: every number \
 finite, every rotation orthonormal, every pose a rigid transform, counts consistent between \
-files (joints, frames, fingers), known finger names. Then prints the number of frames, the \
+files (joints, frames, fingers), known and unique finger names, at least one frame and one \
+finger, and the limits of docs/LIMITS.md (file sizes, nesting depth, translations within 10 m, \
+joint limits and angles within 4π). An expected file that is a folder, a FIFO or a dangling \
+link is an error naming it. Then prints the number of frames, the \
 fingers (branches) present with their observed poses, the joints per finger, the topology \
 (the common chain and the branches) and whether a ground truth is included.\n\n\
 On bad data it prints a message naming the file, the line (or frame) and what was expected, and \
@@ -32,15 +35,21 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let p = &args.data;
-    if !p.exists() {
-        bail!("{}: no such file or folder", p.display());
-    }
-    if p.is_file() {
-        if let Ok(v) = std::fs::read_to_string(p)
-            .map_err(|_| ())
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|_| ()))
-        {
-            if v.get("schema").and_then(|s| s.as_str()) == Some(io::MODEL_SCHEMA) {
+    let bad = || format!("invalid task data in {}", p.display());
+    // Metadata only: a dangling link, a FIFO or a device is named, never opened.
+    let is_dir = match std::fs::metadata(p) {
+        Ok(m) => m.is_dir(),
+        Err(_) if std::fs::symlink_metadata(p).is_err() => {
+            bail!("{}: no such file or folder", p.display())
+        }
+        Err(_) => false,
+    };
+    let task = if is_dir {
+        io::read_task(p).with_context(bad)?
+    } else {
+        let text = io::read_task_text(p).with_context(bad)?;
+        if let Ok(v) = serde_json::from_str::<SchemaTag>(&text) {
+            if v.schema.as_deref() == Some(io::MODEL_SCHEMA) {
                 bail!(
                     "{} is a model file, not a task; use `handsynth model {}`",
                     p.display(),
@@ -48,14 +57,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
         }
-    }
-    let task = io::read_task(p).with_context(|| format!("invalid task data in {}", p.display()))?;
-    let kind = if p.is_dir() {
-        "thesis folder"
-    } else {
-        "task JSON"
+        io::task_from_json(&text, p).with_context(bad)?
     };
+    let kind = if is_dir { "thesis folder" } else { "task JSON" };
     super::write_output(None, &describe(&task, &format!("{} ({kind})", p.display())))
+}
+
+/// Only the schema tag of a JSON document (everything else ignored).
+#[derive(serde::Deserialize)]
+struct SchemaTag {
+    schema: Option<String>,
 }
 
 /// A human-readable description of a valid task.
