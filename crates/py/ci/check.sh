@@ -18,7 +18,10 @@ t0=$(date +%s)
 # opencv-python-headless: test_calibrate.py runs scripts/calibrate_camera.py (OpenCV's
 # calibrateCamera) on checkerboard photos it renders.
 "$venv/bin/python" -m pip install --quiet opencv-python-headless
-"$venv/bin/python" -m pip install --quiet pytest mypy
+# mujoco and yourdfpy: the consumer tests (test_consumers.py) load the exported MJCF and URDF
+# in them; pillow: scripts/render-mujoco.py's PNG (its offscreen GL is EGL, Debian libegl1
+# and libegl-mesa0).
+"$venv/bin/python" -m pip install --quiet pytest mypy mujoco yourdfpy pillow
 # ezc3d and opensim: test_mocap.py writes C3D and TRC files with them (independent writers
 # for `handsynth mocap`), and runs the handsynth binary built here.
 "$venv/bin/python" -m pip install --quiet ezc3d opensim

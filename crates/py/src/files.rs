@@ -29,19 +29,22 @@ pub fn load_model(py: Python<'_>, path: PathBuf) -> Result<PyTreeModel> {
     Ok(PyTreeModel(py.detach(|| hio::read_model(&path))?))
 }
 
-/// Writes a model: URDF when the name ends in ``.urdf``, otherwise ``handsynth.model/1``
-/// JSON (exact round trip of every number).
+/// Writes a model: URDF when the name ends in ``.urdf``, MJCF (MuJoCo) when it ends in
+/// ``.xml`` (e.g. ``model.mjcf.xml``), otherwise ``handsynth.model/1`` JSON (exact round trip
+/// of every number). URDF and MJCF carry the model's geometry (capsules, palm box, nail
+/// markers) and inertias at 1100 kg/m³, with ROS-safe names (``index_MCP_FE``); the MJCF has a
+/// site per nail (``index_nail``) whose frame is the nail frame.
 #[pyfunction]
 pub fn save_model(py: Python<'_>, model: &PyTreeModel, path: PathBuf) -> Result<()> {
     let m = &model.0;
     py.detach(|| {
-        let urdf = path
+        let ext = path
             .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
-        if urdf {
-            write_file(path, hio::urdf::model_to_urdf(m)?)
-        } else {
-            Ok(hio::write_model_json(&path, m)?)
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("urdf") => write_file(path, hio::urdf::model_to_urdf(m)?),
+            Some("xml") => write_file(path, hio::mjcf::model_to_mjcf(m)?),
+            _ => Ok(hio::write_model_json(&path, m)?),
         }
     })
 }

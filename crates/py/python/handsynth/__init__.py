@@ -9,7 +9,7 @@ Python bindings of the handsynth Rust crates, numpy arrays throughout.
   :func:`fk_all`, :func:`axes_at`.
 * Tasks (measured nail poses per frame and branch): :class:`Task`; synthetic data
   :func:`generate_angles`, :func:`generate_task`, :func:`random_subject`.
-* Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON or URDF),
+* Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON, URDF, or MJCF),
   :func:`load_task`, :func:`save_task` (``handsynth.task/1`` JSON or the thesis's text
   folders), :func:`save_task_thesis`.
 * Tracking an image sequence with a camera file: :func:`track` -> :class:`Tracking`
