@@ -43,7 +43,7 @@ def pose(model: mujoco.MjModel, curl: float) -> np.ndarray:
 
 
 def render(mjcf_path: str, width: int = 960, height: int = 720, curl: float = 0.3,
-           azimuth: float = 200.0, elevation: float = -35.0) -> np.ndarray:
+           azimuth: float = 270.0, elevation: float = -60.0) -> np.ndarray:
     """The RGB image (height, width, 3) of the model at the `curl` pose."""
     with open(mjcf_path, encoding="utf-8") as f:
         text = f.read()
@@ -78,8 +78,8 @@ def main() -> int:
     ap.add_argument("--height", type=int, default=720)
     ap.add_argument("--curl", type=float, default=0.3,
                     help="flexion as a fraction of each flexion joint's range (default 0.3)")
-    ap.add_argument("--azimuth", type=float, default=200.0, help="camera azimuth, degrees")
-    ap.add_argument("--elevation", type=float, default=-35.0, help="camera elevation, degrees")
+    ap.add_argument("--azimuth", type=float, default=270.0, help="camera azimuth, degrees")
+    ap.add_argument("--elevation", type=float, default=-60.0, help="camera elevation, degrees")
     a = ap.parse_args()
     try:
         from PIL import Image
