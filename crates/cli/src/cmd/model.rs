@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::ValueEnum;
-use handsynth_kinematics::io::{self, urdf};
+use handsynth_kinematics::io::{self, mjcf, urdf};
 use handsynth_kinematics::{branch_dh, nominal_hand, TreeModel};
 
 /// Output formats of `handsynth model`.
@@ -14,8 +14,12 @@ pub enum Format {
     /// The project's JSON model (`handsynth.model/1`): topology, joint names, axes, limits,
     /// tools and, for information, each finger chain's D-H parameters.
     Json,
-    /// URDF (metres, radians), for ROS, pybullet, MuJoCo, Drake.
+    /// URDF (metres, radians), for ROS, pybullet, MuJoCo, Drake: links with visual and
+    /// collision geometry and inertias, ROS-safe names.
     Urdf,
+    /// MJCF for MuJoCo (metres, radians): bodies with hinge joints on the model's axes,
+    /// limits, capsule/box geometry with inertias, and a site at each nail frame.
+    Mjcf,
     /// A D-H table per branch chain (textbook D-H, thesis eq. 2.1), for reading.
     Dh,
 }
@@ -30,13 +34,18 @@ file whose ground truth is printed. Without MODEL, the nominal anatomical hand i
 AA, PS shared by index (4 joints), middle (4), third (5), fourth (5) and thumb (5), 26 joints, \
 read from thesis Tables 2.2-2.6 as documented in docs/THESIS-MAP.md.\n\n\
 JSON is the project's own format and reads back exactly. URDF is written in metres (the model \
-is in mm) with a fixed `<finger>/nail` link per branch at the nail pose. The D-H table gives, \
+is in mm) with a fixed `<finger>_nail` link per branch at the nail pose; names are ROS safe \
+(`index_MCP_FE`). URDF and MJCF carry simple geometry (capsules along the bones, a box for the \
+palm, an 8 mm marker square on each nail) and the inertias of that geometry at 1100 kg/m^3 \
+(docs/MODELS-OUT.md); MJCF (MuJoCo) has a hinge per joint on its fitted axis, the joint limits, \
+and a site `<finger>_nail` at each nail frame. The D-H table gives, \
 per branch chain (wrist joints, then the finger's), theta, d, alpha, a of \
 T_i = Z(theta_i + q_i, d_i) X(alpha_i, a_i), with the base G and tool H; the D-H parameters \
 are extracted from the axes by the common-normal construction and are for information only.",
     after_help = "EXAMPLES:\n    \
 handsynth model                           # the nominal hand, JSON, on stdout\n    \
 handsynth model --format urdf -o hand.urdf\n    \
+handsynth model --format mjcf -o hand.mjcf.xml   # for MuJoCo\n    \
 handsynth model --format dh               # D-H table of every finger chain\n    \
 handsynth model hand.urdf --format json   # a URDF model as JSON\n    \
 handsynth model out/task.json --format dh # a synthetic task's true subject"
@@ -65,6 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let text = match args.format {
         Format::Json => io::model_to_json(&model),
         Format::Urdf => urdf::model_to_urdf(&model)? + "\n",
+        Format::Mjcf => mjcf::model_to_mjcf(&model)?,
         Format::Dh => dh_table(&model),
     };
     super::write_output(args.output.as_deref(), &text)

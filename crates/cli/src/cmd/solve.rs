@@ -612,6 +612,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
         Err(e) => eprintln!("warning: no model.urdf: {e}"),
     }
+    match io::mjcf::model_to_mjcf(fit.model) {
+        Ok(x) => super::write_atomic(&a.out.join("model.mjcf.xml"), x.as_bytes())?,
+        Err(e) => eprintln!("warning: no model.mjcf.xml: {e}"),
+    }
     for (name, alt) in alternatives.iter().zip(&sol.alternatives) {
         let m = handsynth_synth::fitted_model(&sol.problem, alt, &sol.initial);
         super::write_atomic(&a.out.join(name), io::model_to_json(&m).as_bytes())?;
