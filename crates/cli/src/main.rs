@@ -50,6 +50,8 @@ enum Command {
     Solve(cmd::solve::Args),
     Dims(cmd::dims::Args),
     Demo(cmd::demo::Args),
+    Markers(cmd::markers::Args),
+    Mocap(cmd::mocap::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -65,6 +67,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => cmd::solve::run(a),
         Command::Dims(a) => cmd::dims::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Markers(a) => cmd::markers::run(a),
+        Command::Mocap(a) => cmd::mocap::run(a),
     }
 }
 

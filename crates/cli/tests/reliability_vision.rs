@@ -65,13 +65,6 @@ fn fails_with(args: &[&str], code: i32) -> String {
     err
 }
 
-fn ok(args: &[&str]) -> String {
-    let (o, _) = run_within(args, Duration::from_secs(300));
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(o.status.success(), "handsynth {args:?} failed:\n{err}");
-    err
-}
-
 /// The fixture's calibration with `from` replaced by `to` (which must occur).
 fn edited_calibration(dir: &Path, name: &str, from: &str, to: &str) -> PathBuf {
     let text = std::fs::read_to_string(fixture("camera.yml")).expect("fixture calibration");

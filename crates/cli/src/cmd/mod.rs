@@ -12,6 +12,8 @@ pub mod detect;
 pub mod dims;
 pub mod gen_data;
 pub mod inspect;
+pub mod markers;
+pub mod mocap;
 pub mod model;
 pub mod render;
 pub mod simulate_pose;

@@ -47,8 +47,8 @@ found (--first-exact: stop at the first); there every attempt also runs a second
 With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts plain LM from \
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
-OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (thesis format, plus the data's \
-<finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
+OUT receives model.json, model.urdf, model.mjcf.xml (MuJoCo), axes.txt, anglesTest.txt (thesis \
+format, plus the data's <finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
 hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
 determine are reported as such, never as measured. OUT is checked before the solve starts, \
 written as a whole (into a staging folder beside it, then moved into place; an existing OUT is \

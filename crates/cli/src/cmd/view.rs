@@ -160,6 +160,7 @@ fn find_viewer(
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
     use std::ffi::OsString;
 

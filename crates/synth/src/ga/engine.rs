@@ -896,7 +896,7 @@ mod tests {
         v["archive"]["solutions"] = serde_json::json!([
             {"individual": {"x": [0.0, 0.0, 0.0, 0.0], "error": 0.0}, "found_at": 1, "hits": 1}
         ]);
-        let e = resume_edited(&dir, &v).err().expect("refused").to_string();
+        let e = resume_edited(&dir, &v).expect_err("refused").to_string();
         assert!(
             e.contains("archive solution 0") && e.contains("not an exact solution"),
             "{e}"

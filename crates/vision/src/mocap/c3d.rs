@@ -39,6 +39,7 @@ pub fn read_c3d(path: &Path) -> Result<MarkerData> {
 }
 
 /// Parses the bytes of a C3D file; `path` names the source in errors.
+#[allow(clippy::result_large_err)] // the crate's one error type, returned once per file
 pub fn parse_c3d(bytes: &[u8], path: &Path) -> Result<MarkerData> {
     let err = |message: String| Error::Mocap {
         path: path.to_path_buf(),

@@ -221,6 +221,7 @@ pub(super) struct Lines {
     pub(super) distortion: usize,
 }
 
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(x <= tol)` refuses NaN too
 pub(super) fn camera_from_parts(
     k: &Matrix3<f64>,
     distortion: Distortion,

@@ -291,7 +291,7 @@ mod tests {
         for _ in 0..20_000 {
             deep.push_str("<a>\n");
         }
-        let (line, what) = parse_xml(&deep).err().expect("too deep");
+        let (line, what) = parse_xml(&deep).expect_err("too deep");
         // The root is level 1 on line 2; level MAX_XML_DEPTH + 1 opens on the line after.
         assert_eq!(line, 2 + MAX_XML_DEPTH);
         assert_eq!(
@@ -322,7 +322,7 @@ mod tests {
         assert!(start.elapsed() < std::time::Duration::from_secs(3));
         // An error at the end still names its line.
         let bad = text.replace("</opencv_storage>\n", "<unclosed");
-        let (line, _) = parse_xml(&bad).err().expect("unclosed");
+        let (line, _) = parse_xml(&bad).expect_err("unclosed");
         assert_eq!(line, 200_003);
     }
 
@@ -331,7 +331,7 @@ mod tests {
         let dup = format!(
             "{HEAD}<image_width>10</image_width>\n<image_width>20</image_width>\n</opencv_storage>"
         );
-        let (line, what) = parse_xml(&dup).err().expect("twice");
+        let (line, what) = parse_xml(&dup).expect_err("twice");
         assert_eq!(line, 4);
         assert_eq!(
             what,
@@ -344,7 +344,7 @@ mod tests {
             "{HEAD}<camera_matrix type_id=\"opencv-matrix\">\n<rows>3</rows>\n<rows>3</rows>\n\
              </camera_matrix></opencv_storage>"
         );
-        let (_, what) = parse_xml(&rows).err().expect("rows twice");
+        let (_, what) = parse_xml(&rows).expect_err("rows twice");
         assert!(
             matches!(what, CalibrationIssue::DuplicateKey { ref key, .. } if key == "camera_matrix.rows")
         );
@@ -352,7 +352,7 @@ mod tests {
         let seq = format!("{HEAD}<per_view>\n<_>1</_>\n<_>2</_></per_view>\n</opencv_storage>");
         assert!(parse_xml(&seq).is_ok());
         let after = format!("{HEAD}</opencv_storage>\n<!-- fine -->\n<a/>\n");
-        let (line, what) = parse_xml(&after).err().expect("after the root");
+        let (line, what) = parse_xml(&after).expect_err("after the root");
         assert_eq!(line, 5);
         assert!(matches!(what, CalibrationIssue::Syntax { .. }));
     }

@@ -288,7 +288,7 @@ mod tests {
     #[test]
     fn a_key_given_twice_is_an_error_naming_both_lines() {
         let text = "%YAML:1.0\n---\nimage_width: 640\nflags: 0\nimage_width: 1280\n";
-        let (line, what) = parse_yaml(text).err().expect("twice");
+        let (line, what) = parse_yaml(text).expect_err("twice");
         assert_eq!(line, 5);
         assert_eq!(
             what,
@@ -300,7 +300,7 @@ mod tests {
         // Keys the calibration does not need count too: the file is ambiguous either way.
         assert!(parse_yaml("flags: 0\nflags: 1\n").is_err());
         let rows = "camera_matrix: !!opencv-matrix\n   rows: 3\n   rows: 3\n   cols: 3\n";
-        let (line, what) = parse_yaml(rows).err().expect("rows twice");
+        let (line, what) = parse_yaml(rows).expect_err("rows twice");
         assert_eq!(line, 3);
         assert_eq!(
             what,
