@@ -555,3 +555,43 @@ fn yaml_key_given_twice_is_an_error() {
         "{err}"
     );
 }
+
+/// Item 9: `track --select N` on the committed fixture keeps N frames (it kept 0 for every N:
+/// the selection refused every tracked observation by the ratio of its two planar pose
+/// minima's errors, which the tracker has already resolved with the previous pose).
+#[test]
+fn track_select_keeps_the_frames_asked_for() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let cam = fixture("camera.yml");
+    let labels = fixture("labels.json");
+    for n in [1usize, 3, 5] {
+        let out = d.path().join(format!("t{n}.json"));
+        let (o, _) = run_within(
+            &[
+                "track",
+                FIXTURE,
+                "--camera",
+                s(&cam),
+                "--marker-size",
+                "9",
+                "--labels",
+                s(&labels),
+                "--select",
+                &n.to_string(),
+                "-o",
+                s(&out),
+            ],
+            Duration::from_secs(300),
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "track --select {n} failed:\n{err}");
+        let task: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).expect("task written"))
+                .expect("task JSON");
+        let poses = task["poses"].as_array().expect("poses");
+        assert_eq!(poses.len(), 5, "five fingers");
+        for b in poses {
+            assert_eq!(b.as_array().expect("frames").len(), n, "--select {n}");
+        }
+    }
+}

@@ -15,7 +15,12 @@ pub struct SelectOptions {
     pub required: Vec<Finger>,
     /// Largest RMS reprojection error of a kept observation, px.
     pub max_reprojection_px: f64,
-    /// Largest pose ambiguity of a kept observation (see `PoseEstimate::ambiguity`).
+    /// Largest pose ambiguity of a kept observation (see `PoseEstimate::ambiguity`). The
+    /// default, 1, filters nothing: a tracked observation's two planar pose minima are
+    /// already resolved with the previous frame's pose (an unresolved one is flagged, not
+    /// Good), and the ratio of the two minima's errors is near 1 on most frames of small or
+    /// frontal markers, so a tighter bound discards nearly every frame. The ambiguity still
+    /// orders the frames (the best-conditioned first).
     pub max_ambiguity: f64,
     /// Stop when the farthest remaining frame is nearer than this to the kept ones.
     pub min_distance: f64,
@@ -29,7 +34,7 @@ impl Default for SelectOptions {
             max_frames: 100,
             required: Finger::ALL.to_vec(),
             max_reprojection_px: 1.0,
-            max_ambiguity: 0.5,
+            max_ambiguity: 1.0,
             min_distance: 0.05,
             mm_per_rad: 10.0,
         }

@@ -640,11 +640,6 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         max_frames: a.select,
         // Keep up to --select frames: the diversity order still decides which.
         min_distance: 0.0,
-        // The tracker has already resolved each marker's two planar pose minima with the
-        // previous frame's pose (an unresolved one is flagged, not Good); the ratio of the two
-        // minima's errors is near 1 on most frames of small markers, so filtering on it
-        // would discard nearly every frame.
-        max_ambiguity: 1.0,
         ..SelectOptions::default()
     };
     let mut keep = select_frames(&obs, &so);
