@@ -335,7 +335,7 @@ fn implausible_translations_and_non_finite_numbers_are_refused() {
         &[
             "far.json",
             "truth frame 1, joint 4",
-            "over the limit of 12.566371 rad",
+            "over the limit of 10000 rad",
         ],
     );
     // A model tool 1e300 mm away.

@@ -107,7 +107,7 @@ fn json(p: &Path) -> serde_json::Value {
 #[test]
 fn edited_checkpoints_are_refused_or_rescored_never_trusted() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let t = task(dir.path(), 30);
+    let t = task(dir.path(), 50);
     let out = dir.path().join("ga");
     let o = ga(&ga_args(&t, &out, 1), &[]);
     assert!(o.status.success(), "{}", text(&o));
@@ -229,7 +229,7 @@ fn edited_checkpoints_are_refused_or_rescored_never_trusted() {
 #[test]
 fn unusable_output_fails_before_the_work() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let t = task(dir.path(), 30);
+    let t = task(dir.path(), 50);
     let blocker = dir.path().join("a_file");
     std::fs::write(&blocker, "not a folder").expect("write");
     let under_file = blocker.join("out");
@@ -270,7 +270,7 @@ fn unusable_output_fails_before_the_work() {
 #[test]
 fn fresh_ga_run_does_not_replace_a_checkpoint() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let t = task(dir.path(), 30);
+    let t = task(dir.path(), 50);
     let out = dir.path().join("ga");
     let o = ga(&ga_args(&t, &out, 1), &[]);
     assert!(o.status.success(), "{}", text(&o));
@@ -304,7 +304,7 @@ fn fresh_ga_run_does_not_replace_a_checkpoint() {
 #[test]
 fn existing_output_is_replaced_as_a_whole() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let t = task(dir.path(), 30);
+    let t = task(dir.path(), 50);
     let out = dir.path().join("fit");
     std::fs::create_dir_all(&out).expect("dir");
     std::fs::write(out.join("convergence.png"), "stale").expect("write");
@@ -506,9 +506,10 @@ fn copy_dir(from: &Path, to: &Path) {
 #[test]
 fn kill_9_during_lm_leaves_the_old_or_the_new_output_whole() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let t = task(dir.path(), 30);
+    // Enough frames for three fingers (16 axes with the wrist).
+    let t = task(dir.path(), 60);
     let old_fingers: &[&str] = &["index", "middle"];
-    let new_fingers: &[&str] = &["third", "fourth"];
+    let new_fingers: &[&str] = &["index", "middle", "third"];
     let runs = [("old", old_fingers), ("new", new_fingers)];
     let old = dir.path().join("old_result");
     let o = run(&["solve", "-f", "index,middle", s(&t), "-o", s(&old)]);
@@ -517,7 +518,7 @@ fn kill_9_during_lm_leaves_the_old_or_the_new_output_whole() {
     // One uninterrupted new run: how long the work takes.
     let new_ref = dir.path().join("new_result");
     let t0 = Instant::now();
-    let o = run(&["solve", "-f", "third,fourth", s(&t), "-o", s(&new_ref)]);
+    let o = run(&["solve", "-f", "index,middle,third", s(&t), "-o", s(&new_ref)]);
     let span = t0.elapsed();
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(check_whole(&new_ref, &runs), 1);
@@ -531,7 +532,7 @@ fn kill_9_during_lm_leaves_the_old_or_the_new_output_whole() {
         }
         copy_dir(&old, &out);
         let mut child = hs()
-            .args(["solve", "-f", "third,fourth", s(&t), "-o", s(&out)])
+            .args(["solve", "-f", "index,middle,third", s(&t), "-o", s(&out)])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -546,7 +547,7 @@ fn kill_9_during_lm_leaves_the_old_or_the_new_output_whole() {
     }
     eprintln!("old {} times, new {} times", seen[0], seen[1]);
     // The next run into OUT cleans what the killed ones left beside it.
-    let o = run(&["solve", "-f", "third,fourth", s(&t), "-o", s(&out)]);
+    let o = run(&["solve", "-f", "index,middle,third", s(&t), "-o", s(&out)]);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(check_whole(&out, &runs), 1);
     assert_eq!(siblings(dir.path(), "out"), BTreeSet::new());

@@ -148,7 +148,7 @@ fn xml_calibration_with_many_elements_reads_in_linear_time() {
     let start = Instant::now();
     let err = detect_fails(&cam);
     assert!(start.elapsed() < Duration::from_secs(5));
-    assert!(err.contains(&format!("{}:12:", cam.display())), "{err}");
+    assert!(err.contains(&format!("{}:11:", cam.display())), "{err}");
     assert!(err.contains("after </opencv_storage>"), "{err}");
 }
 

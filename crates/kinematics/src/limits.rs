@@ -41,10 +41,15 @@ pub const MAX_TASK_FILE_BYTES: u64 = 256 << 20;
 /// Plücker moment, the axis's distance from the origin): 10 m.
 pub const MAX_TRANSLATION_MM: f64 = 1e4;
 
-/// Largest magnitude, in rad, of a joint limit and of a ground-truth joint angle: two turns
-/// (4π). Continuous joints read from URDF get [−π, π]; anatomical ranges are well inside one
-/// turn; a joint limit of 1e308 is a placeholder, not a range.
+/// Largest magnitude, in rad, of a joint limit: two turns (4π). Continuous joints read from
+/// URDF get [−π, π]; anatomical ranges are well inside one turn; a joint limit of 1e308 is a
+/// placeholder, not a range.
 pub const MAX_ANGLE_RAD: f64 = 4.0 * PI;
+
+/// Largest magnitude, in rad, of a joint angle stored in a task's truth. Angles are periodic,
+/// and the angles a solver fits (the thesis files a solve writes carry them as the truth) may
+/// run over several turns, so this bound only refuses numbers that cannot be angles.
+pub const MAX_TRUTH_ANGLE_RAD: f64 = 1e4;
 
 /// The Euclidean norm of `v` without overflow (`nalgebra`'s squares each entry, so a vector of
 /// 1e300 has norm `inf`): the largest magnitude times the norm of the vector scaled by it.

@@ -4,7 +4,7 @@
 use handsynth_dualquat::DualQuat;
 use serde::{Deserialize, Serialize};
 
-use crate::limits::{MAX_ANGLE_RAD, MAX_TRANSLATION_MM};
+use crate::limits::{MAX_TRANSLATION_MM, MAX_TRUTH_ANGLE_RAD};
 use crate::{Error, TreeModel};
 
 /// The schema tag written into every task file.
@@ -131,7 +131,7 @@ impl Task {
     /// Checks the schema tag, that there is at least one branch and one frame, that branch
     /// names are unique, that every branch has the same number of frames, that every pose is
     /// a finite unit dual quaternion within [`MAX_TRANSLATION_MM`] of the origin, and the
-    /// truth (a valid model, finite angles within [`MAX_ANGLE_RAD`]). `context` names the
+    /// truth (a valid model, finite angles within [`MAX_TRUTH_ANGLE_RAD`]). `context` names the
     /// source in messages.
     pub fn validate(&self, context: &str) -> Result<(), Error> {
         let err = |message: String| Error::Data {
@@ -221,12 +221,12 @@ impl Task {
                     )));
                 }
                 for (j, &x) in a.iter().enumerate() {
-                    if !x.is_finite() || x.abs() > MAX_ANGLE_RAD {
+                    if !x.is_finite() || x.abs() > MAX_TRUTH_ANGLE_RAD {
                         return Err(Error::Limit {
                             context: format!("{context}: truth frame {f}, joint {j}"),
                             what: "the angle's magnitude".into(),
                             value: format!("{} rad", crate::io::braces::fmt_num(x)),
-                            limit: format!("{MAX_ANGLE_RAD:.6} rad (4π, finite)"),
+                            limit: format!("{MAX_TRUTH_ANGLE_RAD} rad (finite)"),
                         });
                     }
                 }

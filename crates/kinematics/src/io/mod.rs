@@ -514,9 +514,9 @@ mod tests {
         task_from_json(&task_to_json(&far), Path::new("t.json")).expect("inside the limit");
         let mut angle = t.clone();
         if let Some(tr) = angle.truth.as_mut() {
-            tr.angles[1][7] = 13.0;
+            tr.angles[1][7] = 2e4;
         }
-        refused(&angle, &["truth frame 1, joint 7", "13 rad"]);
+        refused(&angle, &["truth frame 1, joint 7", "20000 rad"]);
         let mut model = t;
         if let Some(tr) = model.truth.as_mut() {
             tr.model.branches[0].joints[0].upper = 1e308;
