@@ -146,7 +146,7 @@ fn small_pipeline_tracks_accurately_and_solves() {
     assert_eq!(axes.as_array().map(Vec::len), Some(26));
     let csv = std::fs::read_to_string(out.join("errors.csv")).expect("errors.csv");
     assert_eq!(csv.lines().count(), 27);
-    check_report(out, 3);
+    check_report(out, 4); // hand picture, tracking, convergence, axis errors
 }
 
 /// A median hides a minority of wrong poses: at most 10 % of the tracked poses of the small
@@ -306,7 +306,7 @@ fn demo_with_ga_shows_the_search_in_the_report() {
         assert!(out.join("ga").join(f).is_file(), "ga/{f}");
     }
     handsynth_kinematics::io::read_model(&out.join("ga/model.json")).expect("ga/model.json");
-    check_report(&out, 5);
+    check_report(&out, 6);
 }
 
 #[test]

@@ -518,7 +518,14 @@ fn kill_9_during_lm_leaves_the_old_or_the_new_output_whole() {
     // One uninterrupted new run: how long the work takes.
     let new_ref = dir.path().join("new_result");
     let t0 = Instant::now();
-    let o = run(&["solve", "-f", "index,middle,third", s(&t), "-o", s(&new_ref)]);
+    let o = run(&[
+        "solve",
+        "-f",
+        "index,middle,third",
+        s(&t),
+        "-o",
+        s(&new_ref),
+    ]);
     let span = t0.elapsed();
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(check_whole(&new_ref, &runs), 1);

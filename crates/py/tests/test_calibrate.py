@@ -90,7 +90,8 @@ def test_calibration_recovers_the_camera_and_handsynth_reads_it(photos, tmp_path
     frames = tmp_path / "frames"
     frames.mkdir()
     cv2.imwrite(str(frames / "frame_0000.png"), cv2.imread(paths[0], cv2.IMREAD_GRAYSCALE))
-    with pytest.raises(ValueError, match="no frame shows all five markers"):
+    # (the board's squares may be taken for markers; labelling them then fails instead)
+    with pytest.raises(ValueError, match="no frame shows all five markers|cannot label fingers"):
         hs.track(str(frames), str(out), marker_size=9.0)
     # Negative control: the same file with another image size is refused on that frame.
     wrong = tmp_path / "wrong.yml"
@@ -99,6 +100,7 @@ def test_calibration_recovers_the_camera_and_handsynth_reads_it(photos, tmp_path
     with pytest.raises(Exception) as e:
         hs.track(str(frames), str(wrong), marker_size=9.0)
     assert "no frame shows all five markers" not in str(e.value)
+    assert "cannot label fingers" not in str(e.value)
 
 
 def test_bad_input_is_named(photos, tmp_path):
