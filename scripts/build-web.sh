@@ -20,7 +20,7 @@ target_dir="${CARGO_TARGET_DIR:-$here/target}"
 want="$(sed -n 's/^wasm-bindgen = "=\([0-9.]*\)"$/\1/p' "$here/Cargo.toml")"
 [ -n "$want" ] || { echo "$0: no exact wasm-bindgen pin in Cargo.toml" >&2; exit 1; }
 have="$(wasm-bindgen --version 2>/dev/null | awk '{print $2}' || true)"
-if [ "$have" != "$want" ] || ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+if [ "$have" != "$want" ] || ! grep -qx wasm32-unknown-unknown <<<"$(rustup target list --installed 2>/dev/null)"; then
     if [ "${SETUP:-1}" = 0 ]; then
         echo "build-web: need wasm-bindgen-cli $want (have: ${have:-none}) and the wasm32-unknown-unknown target; run: scripts/setup.sh web" >&2
         exit 1

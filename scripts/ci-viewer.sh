@@ -31,7 +31,7 @@ else
 fi
 
 step "wasm target and wasm-bindgen-cli"
-rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+grep -qx wasm32-unknown-unknown <<<"$(rustup target list --installed)" || rustup target add wasm32-unknown-unknown
 # The exact pin in the root Cargo.toml (`wasm-bindgen = "=X.Y.Z"`); the CLI must match it.
 want="$(sed -n 's/^wasm-bindgen = "=\([0-9.]*\)"$/\1/p' "$here/Cargo.toml")"
 [ -n "$want" ] || { echo "$0: no exact wasm-bindgen pin in Cargo.toml" >&2; exit 1; }

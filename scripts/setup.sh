@@ -52,7 +52,7 @@ apt_missing() {
     # shellcheck disable=SC2206
     local all=("${APT_PACKAGES[@]}" ${SETUP_APT_PACKAGES_EXTRA:-})
     for p in "${all[@]}"; do
-        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || out+=("$p")
+        grep -q "install ok installed" <<<"$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null)" || out+=("$p")
     done
     echo "${out[@]}"
 }
@@ -74,10 +74,10 @@ part_apt() {
 }
 
 # The workspace's rust-version (root Cargo.toml), e.g. 1.95.
-rust_wanted() { sed -n 's/^rust-version = "\([0-9.]*\)"$/\1/p' "$here/Cargo.toml" | head -1; }
+rust_wanted() { sed -n 's/^rust-version = "\([0-9.]*\)"$/\1/p' "$here/Cargo.toml" | sed -n 1p; }
 
 # 0 when version $1 >= version $2 (dotted numbers).
-version_ge() { [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | head -1)" = "$2" ]; }
+version_ge() { [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | sed -n 1p)" = "$2" ]; }
 
 part_rust() {
     local want have
@@ -130,7 +130,7 @@ part_web() {
         return 1
     fi
     if command -v rustup >/dev/null; then
-        if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
+        if ! grep -qx wasm32-unknown-unknown <<<"$(rustup target list --installed)"; then
             if [ "$check_only" = 1 ]; then missing+=("web: rustup target wasm32-unknown-unknown")
             else rustup target add wasm32-unknown-unknown; fi
         fi
