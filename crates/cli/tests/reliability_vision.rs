@@ -595,3 +595,66 @@ fn track_select_keeps_the_frames_asked_for() {
         }
     }
 }
+
+/// Item 7 for the image commands: an unusable output (under a file, or a folder given where a
+/// file is written) is refused before any frame is tracked or rendered, naming the path.
+#[test]
+fn track_render_and_demo_check_their_output_first() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let blocker = d.path().join("a_file");
+    std::fs::write(&blocker, "not a folder").expect("write");
+    let under_file = blocker.join("out.json");
+    let cam = fixture("camera.yml");
+    let labels = fixture("labels.json");
+    let track = |out: &Path, format: &str| {
+        fails_with(
+            &[
+                "track",
+                FIXTURE,
+                "--camera",
+                s(&cam),
+                "--marker-size",
+                "9",
+                "--labels",
+                s(&labels),
+                "--format",
+                format,
+                "-o",
+                s(out),
+            ],
+            1,
+        )
+    };
+    let err = track(&under_file, "json");
+    assert!(err.contains("a_file"), "{err}");
+    assert!(!err.contains("tracked"), "tracking ran first: {err}");
+    let err = track(d.path(), "json");
+    assert!(err.contains("is a folder"), "{err}");
+    let err = track(&blocker, "thesis");
+    assert!(err.contains("not a folder"), "{err}");
+
+    let task = d.path().join("task.json");
+    let (o, _) = run_within(
+        &["gen-data", "--poses", "5", "-o", s(&task)],
+        Duration::from_secs(60),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = fails_with(
+        &[
+            "render",
+            s(&task),
+            "--camera",
+            s(&cam),
+            "-o",
+            s(&under_file),
+        ],
+        1,
+    );
+    assert!(err.contains("a_file"), "{err}");
+    let err = fails_with(&["demo", "-o", s(&under_file)], 1);
+    assert!(err.contains("a_file"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&blocker).expect("file"),
+        "not a folder"
+    );
+}

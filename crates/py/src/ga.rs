@@ -125,6 +125,7 @@ pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
     d.set_item("checkpoint", None::<PathBuf>)?;
     d.set_item("resume", false)?;
+    d.set_item("overwrite", false)?;
     d.set_item("lm_seed", true)?;
     d.set_item("solutions", DEFAULT_SOLUTIONS)?;
     Ok(d)
@@ -618,6 +619,9 @@ fn run_ga(
 /// resume : bool
 ///     Continue the run saved in ``checkpoint`` exactly as if it had not stopped (its options
 ///     are kept, except the limits and the checkpoint cadence, which come from this call).
+/// overwrite : bool
+///     Let a fresh run replace an existing ``checkpoint`` file; without it (and without
+///     ``resume``) an existing file is an error, so a finished run is never lost by accident.
 /// solutions : int
 ///     How many of the best distinct exact solutions to return as models.
 /// lm_seed : bool
@@ -643,8 +647,8 @@ fn run_ga(
     fitness = None, target_fitness = None, stop_at_target = None, local_search = None,
     local_iterations = None, prior = None, seed_fraction = None, seed_sigma = None,
     rot_scale = None, distinct_tolerance = None, checkpoint = None, checkpoint_every = None,
-    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, solutions = None, lm_seed = true,
-    progress = None
+    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, overwrite = false,
+    solutions = None, lm_seed = true, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_ga(
@@ -677,6 +681,7 @@ pub fn solve_ga(
     checkpoint_every: Option<u64>,
     checkpoint_seconds: Option<f64>,
     resume: bool,
+    overwrite: bool,
     solutions: Option<usize>,
     lm_seed: bool,
     progress: Option<Py<PyAny>>,
@@ -742,6 +747,15 @@ pub fn solve_ga(
         return Err(Error::value(
             "resume: needs checkpoint= (the file to resume from)",
         ));
+    }
+    if let Some(ck) = setup.checkpoint.as_deref() {
+        if !setup.resume && !overwrite && std::fs::symlink_metadata(ck).is_ok() {
+            return Err(Error::value(format!(
+                "checkpoint: {} already exists; resume=True continues that run, overwrite=True \
+                 starts a new one and replaces it",
+                ck.display()
+            )));
+        }
     }
 
     let task = &task.0;

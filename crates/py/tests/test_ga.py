@@ -144,6 +144,10 @@ def test_checkpoint_resume_continues_exactly(index_middle, tmp_path):
     assert rest.error == whole.error
     for k in ("best_fitness", "mean_fitness", "best_error", "archived"):
         np.testing.assert_array_equal(rest.history[k], whole.history[k])
+    with pytest.raises(hs.HandsynthError, match="already exists"):
+        hs.solve_ga(index_middle, seed=4, generations=2, checkpoint=ck, **SHORT)
+    again = hs.solve_ga(index_middle, seed=4, generations=2, checkpoint=ck, overwrite=True, **SHORT)
+    assert again.generations == 2 and ck.is_file()
     with pytest.raises(hs.HandsynthError, match="resume: needs checkpoint="):
         hs.solve_ga(index_middle, resume=True)
     with pytest.raises(hs.HandsynthError, match="missing.json"):

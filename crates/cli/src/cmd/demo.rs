@@ -433,6 +433,9 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         bail!("--select {}: at least 5 frames are needed", a.select);
     }
     super::vision_common::check_marker_size(a.marker_mm)?;
+    if write {
+        super::check_output_dir(&a.output)?;
+    }
     if !(a.noise >= 0.0 && a.noise.is_finite()) {
         bail!("--noise {} must be >= 0", a.noise);
     }

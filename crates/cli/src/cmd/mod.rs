@@ -41,6 +41,40 @@ pub fn write_output(path: Option<&Path>, text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// Checks, before any long work, that files can be created in folder `dir` (made when
+/// missing): a probe file is written and removed, so an unwritable `-o` fails at once and not
+/// after the tracking or rendering it would have held.
+pub fn check_output_dir(dir: &Path) -> anyhow::Result<()> {
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| !m.is_dir() && !m.file_type().is_symlink()) {
+        bail!("output {} exists and is not a folder", dir.display());
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output folder {}", dir.display()))?;
+    let probe = dir.join(format!(".handsynth-write-check-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .with_context(|| format!("cannot write in output folder {}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Checks, before any long work, that file `path` can be written: its folder is made and
+/// writable, and `path` is not a folder.
+pub fn check_output_file(path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!(
+            "output {} is a folder, expected a file name",
+            path.display()
+        );
+    }
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => check_output_dir(dir),
+        None => check_output_dir(Path::new(".")),
+    }
+}
+
 /// Writes `bytes` to `path` atomically: to a temporary file beside it, then renamed over it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp~");
@@ -359,7 +393,9 @@ fn task_text(path: &Path) -> Option<String> {
     {
         return None;
     }
-    let text = std::fs::read_to_string(path).ok()?;
+    // The task reader's checks (a regular file, the size limit) come before any read, so a
+    // FIFO or a huge file given as --truth is never read here.
+    let text = handsynth_kinematics::io::read_task_text(path).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     (v.get("schema").and_then(|x| x.as_str()) == Some(handsynth_kinematics::TASK_SCHEMA))
         .then_some(text)

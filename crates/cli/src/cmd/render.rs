@@ -73,6 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(1..=16).contains(&a.supersample) {
         bail!("--supersample must be 1 to 16, got {}", a.supersample);
     }
+    super::check_output_dir(&a.output)?;
     let camera = load_camera(&a.camera)?;
     let mut task =
         read_task(&a.task).with_context(|| format!("cannot read task {}", a.task.display()))?;

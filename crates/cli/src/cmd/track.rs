@@ -118,6 +118,10 @@ struct ObsJson {
 
 /// Runs the command.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    match a.format {
+        Format::Json => super::check_output_file(&a.output)?,
+        Format::Thesis => super::check_output_dir(&a.output)?,
+    }
     let camera = load_camera(&a.camera)?;
     let seq = ImageSequence::open(&a.images)
         .with_context(|| format!("cannot open {}", a.images.display()))?;
