@@ -1,4 +1,5 @@
 use super::*;
+use crate::error::Error;
 use crate::render::{render, RenderOptions};
 use crate::testing::{flea2_camera, hand_scene, SCENE_MARKER_MM};
 
