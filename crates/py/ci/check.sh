@@ -25,6 +25,10 @@ t0=$(date +%s)
 # ezc3d and opensim: test_mocap.py writes C3D and TRC files with them (independent writers
 # for `handsynth mocap`), and runs the handsynth binary built here.
 "$venv/bin/python" -m pip install --quiet ezc3d opensim
+# ray and tqdm (the package's [ray] extra): test_distributed.py starts a two-node Ray cluster
+# on loopback; HANDSYNTH_REQUIRE_RAY=1 makes a missing Ray a failure there, not a skip.
+"$venv/bin/python" -m pip install --quiet "ray>=2.9" "tqdm>=4"
+export HANDSYNTH_REQUIRE_RAY=1
 cargo build --quiet -p handsynth --bin handsynth
 export HANDSYNTH_BIN="$CARGO_TARGET_DIR/debug/handsynth"
 t1=$(date +%s)
@@ -60,8 +64,8 @@ t2=$(date +%s)
 echo "python: pytest: $((t2 - t1)) s"
 
 # The example prints the recovered error and exits 3 when it is outside the solver's
-# tolerance: since session 3 (basin hopping) it recovers its subject, so any non-zero exit
-# (a miss, a crash, an exception) fails CI.
+# tolerance: the default strategy recovers its subject, so any non-zero exit (a miss, a
+# crash, an exception) fails CI.
 set +e
 "$venv/bin/python" crates/py/examples/pipeline.py --quiet
 ex=$?
