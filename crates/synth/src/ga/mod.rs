@@ -14,7 +14,9 @@
 mod archive;
 mod engine;
 mod mechanism;
+mod operators;
 mod options;
+mod resume;
 mod state;
 
 pub use archive::{Archive, ArchivedSolution};
