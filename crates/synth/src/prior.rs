@@ -113,24 +113,6 @@ impl Default for Variability {
 /// A line as its unit direction and a point on it.
 type DirPoint = (Vector3<f64>, Vector3<f64>);
 
-/// Tangent coordinates of `l` relative to `reference`: the sense-aligned direction change
-/// and the anchor's displacement, on `reference`'s basis ([`Axis::tangent`]).
-pub(crate) fn tangent_delta(
-    reference: &Axis,
-    dir: &Vector3<f64>,
-    point: &Vector3<f64>,
-) -> [f64; 4] {
-    let (u, v) = reference.tangent();
-    let sgn = if dir.dot(&reference.dir) < 0.0 {
-        -1.0
-    } else {
-        1.0
-    };
-    let ds = dir * sgn - reference.dir;
-    let dp = point - reference.point;
-    [ds.dot(&u), ds.dot(&v), dp.dot(&u), dp.dot(&v)]
-}
-
 /// The axes of `model` at absolute angles `q1` moved by `base` (the solver's reference:
 /// the first frame's configuration) and the covariance of their tangent coordinates (4 per
 /// joint, global joint order) under the variability model `var`.
@@ -220,7 +202,7 @@ pub fn variability_covariance(
             .flat_map(|((d, p), c)| {
                 // The anchor: the point of the line nearest the reference anchor.
                 let foot = p + d * d.dot(&(c.point - p));
-                tangent_delta(c, d, &foot)
+                c.tangent_delta(d, &foot)
             })
             .collect()
     };
