@@ -8,6 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+use crate::pnp::covariance::pose_error;
 use crate::pnp::{solve_square, square_corners, PoseMethod};
 
 /// Focal length of the simulated camera, px.
@@ -62,6 +63,11 @@ pub struct SimTrial {
     /// `(method, rotation error of the normal in rad, translation error of the centre in mm)`;
     /// NaN errors where the solver failed.
     pub errors: Vec<(PoseMethod, f64, f64)>,
+    /// Per method (the order of `errors`), the squared Mahalanobis distance `dᵀ Σ⁻¹ d` of the
+    /// whole 6-DoF pose error `d` under the first-order covariance `Σ` at the estimated pose
+    /// with the true noise sigma ([`crate::pnp::covariance`]); chi-square with 6 degrees of
+    /// freedom (mean 6) when `Σ` is right. NaN without noise or where the solver failed.
+    pub mahalanobis: Vec<f64>,
 }
 
 /// The true `camera_from_marker` of a cell: facing the camera, rotated by `tilt` about x,
@@ -100,6 +106,7 @@ pub fn simulate(o: &SimOptions) -> Vec<SimTrial> {
                     _ => c,
                 });
                 let norm = corners.map(|c| Point2::new(c.x / SIM_FOCAL_PX, c.y / SIM_FOCAL_PX));
+                let mut mahalanobis = Vec::with_capacity(o.methods.len());
                 let errors = o
                     .methods
                     .iter()
@@ -108,9 +115,13 @@ pub fn simulate(o: &SimOptions) -> Vec<SimTrial> {
                             Ok(est) => {
                                 let n = est.best.normal();
                                 let ang = n.dot(&normal).clamp(-1.0, 1.0).acos();
+                                mahalanobis.push(mahalanobis_sq((r.matrix(), &t), &est, sigma));
                                 (m, ang, (est.best.translation - t).norm())
                             }
-                            Err(_) => (m, f64::NAN, f64::NAN),
+                            Err(_) => {
+                                mahalanobis.push(f64::NAN);
+                                (m, f64::NAN, f64::NAN)
+                            }
                         },
                     )
                     .collect();
@@ -120,11 +131,68 @@ pub fn simulate(o: &SimOptions) -> Vec<SimTrial> {
                     trial,
                     corners_px: corners,
                     errors,
+                    mahalanobis,
                 });
             }
         }
     }
     out
+}
+
+/// `dᵀ Σ⁻¹ d` of the pose error of `measured` against `truth` under the first-order
+/// covariance at `measured` with noise `sigma_px`; NaN where `Σ` does not exist.
+fn mahalanobis_sq(
+    truth: (&nalgebra::Matrix3<f64>, &Vector3<f64>),
+    est: &crate::pnp::PoseEstimate,
+    sigma_px: f64,
+) -> f64 {
+    let project = |p: &Vector3<f64>| {
+        (p.z > 0.0).then(|| Point2::new(SIM_FOCAL_PX * p.x / p.z, SIM_FOCAL_PX * p.y / p.z))
+    };
+    let Some(cov) =
+        crate::pnp::covariance::estimate_covariance(project, est, SIM_SIDE_MM, sigma_px)
+    else {
+        return f64::NAN;
+    };
+    let Some(inv) = cov.cholesky().map(|c| c.inverse()) else {
+        return f64::NAN;
+    };
+    let d = pose_error(truth, (&est.best.rotation, &est.best.translation));
+    (d.transpose() * inv * d)[0]
+}
+
+/// Per (tilt, sigma, method) cell: `(tilt, sigma, method, mean, median, count)` of the
+/// squared Mahalanobis distances of [`SimTrial::mahalanobis`] (NaN trials excluded).
+pub fn summarize_mahalanobis(trials: &[SimTrial]) -> Vec<(f64, f64, PoseMethod, f64, f64, usize)> {
+    let mut cells: Vec<(f64, f64, PoseMethod, Vec<f64>)> = Vec::new();
+    for t in trials {
+        for ((m, _, _), d2) in t.errors.iter().zip(&t.mahalanobis) {
+            if !d2.is_finite() {
+                continue;
+            }
+            match cells
+                .iter_mut()
+                .find(|c| c.0 == t.tilt_deg && c.1 == t.sigma_px && c.2 == *m)
+            {
+                Some(c) => c.3.push(*d2),
+                None => cells.push((t.tilt_deg, t.sigma_px, *m, vec![*d2])),
+            }
+        }
+    }
+    cells
+        .into_iter()
+        .map(|(tilt, sigma, m, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            let mean = v.iter().sum::<f64>() / n as f64;
+            let med = if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            };
+            (tilt, sigma, m, mean, med, n)
+        })
+        .collect()
 }
 
 /// Per-cell summary: `(tilt, sigma, method, median rotation error rad, median translation
@@ -199,6 +267,38 @@ mod tests {
             assert!(
                 get(0.5, m).1 < get(2.0, m).1,
                 "{m:?} translation error grows"
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod mahalanobis_tests {
+    use super::*;
+
+    /// Where the pose's error is locally Gaussian (tilted markers, low noise), the squared
+    /// Mahalanobis distances under the estimated covariance average 6 (chi-square, 6 degrees
+    /// of freedom). Near-frontal markers and noise of 1 px or more on this 100 px marker are
+    /// outside it (the error distribution is bimodal there).
+    #[test]
+    fn mahalanobis_distances_average_six_where_the_error_is_locally_gaussian() {
+        let o = SimOptions {
+            tilts_deg: vec![20.0, 40.0, 60.0],
+            sigmas_px: vec![0.25, 0.5],
+            trials: 2000,
+            methods: vec![PoseMethod::Ippe],
+            ..SimOptions::default()
+        };
+        let cells = summarize_mahalanobis(&simulate(&o));
+        assert_eq!(cells.len(), 6);
+        for (tilt, sigma, _, mean, _, n) in cells {
+            assert!(
+                n >= 1990,
+                "tilt {tilt}, sigma {sigma}: {n} trials with a covariance"
+            );
+            assert!(
+                (5.4..=6.6).contains(&mean),
+                "tilt {tilt}, sigma {sigma}: mean {mean}"
             );
         }
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use handsynth_vision::pnp::PoseMethod;
 use handsynth_vision::simulate::{
-    simulate, summarize, SimOptions, SIM_DEPTH_MM, SIM_FOCAL_PX, SIM_SIDE_MM,
+    simulate, summarize, summarize_mahalanobis, SimOptions, SIM_DEPTH_MM, SIM_FOCAL_PX, SIM_SIDE_MM,
 };
 use plotters::prelude::*;
 
@@ -20,7 +20,9 @@ deviation; the pose is estimated from the noisy corners and compared with the tr
 translation error is that of the marker centre, the rotation error that of the marker normal. \
 Every solver (IPPE, OI followed by RPP as in the thesis, OI alone) runs on the same noisy \
 corners.\n\n\
-Writes to DIR: summary.csv (per tilt, sigma and method: median and mean errors), trials.csv \
+Writes to DIR: summary.csv (per tilt, sigma and method: median and mean errors), \
+mahalanobis.csv (per cell, the mean and median squared Mahalanobis distance of the 6-DoF pose \
+error under the pose's estimated covariance; 6 and 5.35 when the covariance is right), trials.csv \
 (every trial's noisy corners and errors, the input of bench/vision_peer.py), and the plots \
 translation_error.png and rotation_error.png (Figs. 3.10 and 3.11, OI+RPP) and \
 rotation_error_ippe.png.",
@@ -92,6 +94,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
     }
     super::write_output(Some(&a.output.join("summary.csv")), &s)?;
+    let mut mh = String::from(
+        "# squared Mahalanobis distance of the 6-DoF pose error under the estimated covariance (chi-square 6: mean 6, median 5.35)\n\
+tilt_deg,sigma_px,method,mean,median,trials\n",
+    );
+    for (t, sg, m, mean, med, n) in summarize_mahalanobis(&trials) {
+        let _ = writeln!(mh, "{t},{sg},{},{mean:.4},{med:.4},{n}", method_name(m));
+    }
+    super::write_output(Some(&a.output.join("mahalanobis.csv")), &mh)?;
     let mut tr = String::from("tilt_deg,sigma_px,trial,u0,v0,u1,v1,u2,v2,u3,v3");
     for m in &o.methods {
         let n = method_name(*m);

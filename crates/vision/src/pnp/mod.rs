@@ -27,6 +27,7 @@
 //! \[3\] G. Schweighofer, A. Pinz, "Robust pose estimation from a planar target", IEEE TPAMI
 //!     28(12), 2006.
 
+pub mod covariance;
 mod ippe;
 mod oi;
 
