@@ -20,6 +20,7 @@
 
 #![deny(missing_docs)]
 
+mod anchors;
 pub mod dh;
 mod error;
 mod fk;
@@ -30,6 +31,7 @@ pub mod limits;
 mod model;
 pub mod task;
 
+pub use anchors::{anchors, ANCHOR_PARALLEL_ANGLE};
 pub use dh::{branch_dh, DhChain, DhParams};
 pub use error::Error;
 pub use fk::{

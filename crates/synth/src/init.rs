@@ -92,32 +92,9 @@ pub(crate) fn kabsch(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> DualQuat {
     DualQuat::from_rotation_translation(&rq, &(cb - rq * ca))
 }
 
-/// Anchor points for the axes of `model` at configuration `q`: for each joint, the foot of
-/// the common normal with the next axis of its chain (the point nearest the next joint's
-/// anchor when the two are within 0.1 rad of parallel; the nail for the last).
-pub fn anchors(model: &TreeModel, q: &[f64]) -> Vec<Vector3<f64>> {
-    let axes = axes_at(model, q);
-    let tools = fk_all(model, q);
-    let mut out: Vec<Option<Vector3<f64>>> = vec![None; model.dof()];
-    for k in 0..model.n_branches() {
-        let chain = model.chain_indices(k);
-        let mut next_anchor = tools[k].translation();
-        for c in (0..chain.len()).rev() {
-            let i = chain[c];
-            let a = &axes[i];
-            let p = if c + 1 < chain.len() && a.angle_to(&axes[chain[c + 1]]) > 0.1 {
-                a.common_normal(&axes[chain[c + 1]]).0
-            } else {
-                a.closest_point(&next_anchor)
-            };
-            if out[i].is_none() {
-                out[i] = Some(p);
-            }
-            next_anchor = p;
-        }
-    }
-    out.into_iter().map(Option::unwrap_or_default).collect()
-}
+// The anchor points of the axes live in the kinematics crate; this path stays for the
+// callers of `handsynth_synth::init::anchors`.
+pub use handsynth_kinematics::anchors;
 
 /// Plateau stop of every inverse-kinematics round: less than 0.1 % lower cost in 5 iterations.
 const IK_PLATEAU_WINDOW: usize = 5;

@@ -4,7 +4,7 @@
 //!
 //! # The variability model
 //! A subject is the initial model with, in its zero configuration: every link (the vector
-//! from a joint's anchor point to the next joint's, [`crate::init::anchors`]) scaled by
+//! from a joint's anchor point to the next joint's, [`handsynth_kinematics::anchors`]) scaled by
 //! `1 + ε`, `ε ~ (0, length²)` independent per link, so that each anchor moves by the sum of
 //! its proximal links' changes; every axis tilted about a random direction normal to it by
 //! `(0, tilt²)` per tangent component; every axis offset normal to itself by `(0, offset²)`
@@ -20,11 +20,10 @@
 
 use handsynth_dualquat::nalgebra::{DMatrix, Vector3};
 use handsynth_dualquat::DualQuat;
-use handsynth_kinematics::{axes_at, TreeModel};
+use handsynth_kinematics::{anchors, axes_at, TreeModel};
 
 use serde::{Deserialize, Serialize};
 
-use crate::init::anchors;
 use crate::problem::{Axis, Prior};
 use crate::Error;
 
