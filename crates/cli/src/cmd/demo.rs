@@ -47,7 +47,8 @@ back to nail poses in the camera frame, frame selection (thesis §3.7), Levenber
 synthesis from the nominal hand, and a comparison with the truth: every axis's direction and \
 position error (measured at the fitted anchor point near the joint) next to the solver's \
 predicted standard deviation.\n\n\
-DIR receives model.json, model.urdf, axes.txt and anglesTest.txt (thesis format), truth.json, \
+DIR receives model.json, model.urdf, model.mjcf.xml (MuJoCo), axes.txt and anglesTest.txt \
+(thesis format), angles.csv and angles.npz (joint angles per frame), truth.json, \
 tracked.json, camera.yml, errors.csv, dimensions.csv (link lengths of the nominal, true and \
 fitted hands), hand.png (the three hands drawn), convergence.png, axis_errors.png, \
 pose_errors.png and report.html (one self-contained page, the plots inlined, with what accuracy \
@@ -869,6 +870,10 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
             Ok(u) => w("model.urdf", &u)?,
             Err(e) => eprintln!("warning: no model.urdf: {e}"),
         }
+        match io::mjcf::model_to_mjcf(&sol.model) {
+            Ok(x) => w("model.mjcf.xml", &x)?,
+            Err(e) => eprintln!("warning: no model.mjcf.xml: {e}"),
+        }
         let fitted = Task {
             truth: Some(Truth {
                 model: sol.model.clone(),
@@ -878,6 +883,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         };
         thesis::write_thesis_dir(d, &fitted)
             .with_context(|| format!("cannot write the thesis files in {}", d.display()))?;
+        super::angles_out::write_fitted(d, &fitted)?;
         io::write_task_json(&d.join("tracked.json"), &task)?;
         // Where each true axis passes the hand: the anchors of the true model (the foot of
         // the common normal with the next axis of its chain), in the camera frame.

@@ -7,6 +7,7 @@ use std::sync::{Arc, OnceLock};
 
 use anyhow::{bail, Context};
 
+pub mod angles_out;
 pub mod demo;
 pub mod detect;
 pub mod dims;
