@@ -1,33 +1,18 @@
 """handsynth: personalised kinematic hand models from camera images.
 
-Python bindings of the handsynth Rust crates, numpy arrays throughout.
+Fits a hand's joint axes to measured nail poses (dimensional kinematic synthesis), with
+numpy arrays throughout. Main functions:
 
-* Dual quaternions and Plücker lines: :class:`DualQuat`, :class:`Line`,
-  :class:`ScrewMotion`, :func:`exp_revolute`, :func:`sclerp`, :func:`pose_distance`,
-  :func:`product_of_exponentials`.
-* Models and forward kinematics: :class:`TreeModel`, :func:`nominal_hand`,
-  :func:`fk_all`, :func:`axes_at`.
-* Tasks (measured nail poses per frame and branch): :class:`Task`; synthetic data
-  :func:`generate_angles`, :func:`generate_task`, :func:`random_subject`.
-* Files: :func:`load_model`, :func:`save_model` (``handsynth.model/1`` JSON, URDF, or MJCF),
-  :func:`load_task`, :func:`save_task` (``handsynth.task/1`` JSON or the thesis's text
-  folders), :func:`save_task_thesis`.
-* Tracking an image sequence with a camera file: :func:`track` -> :class:`Tracking`
-  (its ``task`` goes to :func:`solve`).
-* Synthesis: :func:`solve` (Levenberg-Marquardt) -> :class:`Solution`; :func:`solve_ga`
-  (the hybrid genetic algorithm) -> :class:`GaResult` with :class:`GaSolution` s; system
-  dimensions :func:`dims`, :func:`tree_dims` -> :class:`Dims`; the noise experiments of
-  thesis App. A (LM started from the perturbed truth): :func:`noise_experiment`.
+* ``nominal_hand()``, ``random_subject()``: models (:class:`TreeModel`).
+* ``generate_task()``: synthetic nail poses; ``load_task()`` / ``save_task()``: task files.
+* ``track()``: nail poses from an image sequence and a camera file.
+* ``solve()`` (Levenberg-Marquardt) and ``solve_ga()`` (genetic algorithm): the fitted model.
+* ``load_model()`` / ``save_model()``: model JSON, URDF or MJCF.
 
-Conventions: millimetres and radians; quaternions ``[w, x, y, z]``; dual quaternions
-``[w, x, y, z, εw, εx, εy, εz]``; displacement ``Q = r + ε ½ t r`` ("rotate by r, then
-translate by t"); products compose right to left (in ``a * b``, ``b`` acts first); batches
-are leading array axes. Refused input raises :class:`HandsynthError` (a ``ValueError``) or,
-for files, an ``OSError``, with the Rust library's message.
-
-The module-level functions below are thin typed wrappers of the native ones (CPython cannot
-show annotations on a native function's signature); their docstrings come from the Rust
-documentation.
+Millimetres and radians; quaternions ``[w, x, y, z]`` (see :class:`DualQuat`); bad input
+raises :class:`HandsynthError` (a ``ValueError``), a bad file ``OSError``. Each class and
+function below has its own help (``help(handsynth.solve)``); more in the README's "Python"
+section, docs/FORMATS.md and crates/py/examples/pipeline.py.
 """
 
 # Annotations stay strings, so help() shows `q: 'ArrayLike'` rather than numpy's expansion.
