@@ -43,7 +43,7 @@ pub struct SolveOptions {
     pub restarts: usize,
     /// Further attempts when every attempt so far ended above `accept_rms`: the whole
     /// strategy again from the initial model scaled about its base origin by each factor in
-    /// turn ([`TreeModel::scaled`]); the lowest cost wins. Empty: none.
+    /// turn ([`TreeModel::scaled`](handsynth_kinematics::TreeModel::scaled)); the lowest cost wins. Empty: none.
     #[serde(default = "default_restart_scales")]
     pub restart_scales: Vec<f64>,
     /// Standard deviation of the restart perturbation, rad.
@@ -58,7 +58,7 @@ pub struct SolveOptions {
     /// Relative eigenvalue below which a direction counts as undetermined.
     pub rank_tolerance: f64,
     /// Weight (mm² per rad²) of the joint-range penalty on the absolute angles implied by
-    /// the relative ones ([`Problem::set_relative_limits`]); 0: off. It picks, among the
+    /// the relative ones ([`Problem::set_relative_limits`](crate::Problem::set_relative_limits)); 0: off. It picks, among the
     /// exact solutions, those that move within the initial model's ranges.
     #[serde(default)]
     pub range_weight: f64,
@@ -84,7 +84,7 @@ pub struct SolveOptions {
     pub hop_sizes: Vec<f64>,
     /// Angle re-solves start every branch's own joints from each random point with the
     /// shared (wrist) joints held, the best start of each branch kept independently, then
-    /// polish the whole frame ([`Problem::optimise_angles_split`]); false: whole-frame
+    /// polish the whole frame ([`Problem::optimise_angles_split`](crate::Problem::optimise_angles_split)); false: whole-frame
     /// starts (every joint from the same random point).
     #[serde(default = "default_true")]
     pub per_branch_starts: bool,
@@ -105,7 +105,7 @@ pub struct SolveOptions {
     /// then have many isolated exact solutions), run every attempt even after an exact fit and return
     /// the exact fit nearest the initial model (the anatomical choice among them; with
     /// `prior_shape` by its Mahalanobis distance);
-    /// [`Solution::exact_fits`] counts the distinct ones found. Elsewhere (more frames than
+    /// [`Solution::exact_fits`](super::Solution::exact_fits) counts the distinct ones found. Elsewhere (more frames than
     /// the minimum) the first exact fit ends the solve. Where the data admit another exact
     /// hand, the subject is usually the one nearer the initial model.
     #[serde(default = "default_true")]
@@ -121,7 +121,7 @@ pub struct SolveOptions {
     pub square_plain_pull: bool,
     /// After the fit, also the maximum a posteriori fit under the Gaussian prior of this
     /// variability model around the initial model ([`crate::prior`]), with its posterior
-    /// standard deviations ([`Solution::posterior`]): for noisy data, where the data alone
+    /// standard deviations ([`Solution::posterior`](super::Solution::posterior)): for noisy data, where the data alone
     /// leave the weakest axes far outside the linear regime. `None`: not done.
     #[serde(default)]
     pub posterior: Option<Variability>,
