@@ -48,12 +48,19 @@ With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts p
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
 OUT receives model.json, model.urdf, model.mjcf.xml (MuJoCo), axes.txt, anglesTest.txt (thesis \
-format, plus the data's <finger>FK.txt), angles.csv and angles.npz (joint angles per frame, rad), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
+format, plus the data's <finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
 hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
 determine are reported as such, never as measured. OUT is checked before the solve starts, \
 written as a whole (into a staging folder beside it, then moved into place; an existing OUT is \
 replaced as a whole). Ctrl-C or SIGTERM stops and writes the best so far (exit status 130).",
-    after_help = "EXAMPLES:\n    \
+    after_help = "EXAMPLE: handsynth solve task.json -o fit\n\
+`handsynth solve --help` shows all options (the strategy's expert settings), examples and \
+exit status; the GA's: `handsynth solve -S ga -h`.",
+    after_long_help = "PROGRESS:\n    On a terminal, a progress bar. Otherwise (stderr piped or \
+redirected) one line on stderr every 5 s: attempt, run, iteration, cost and elapsed seconds \
+(noise experiment: runs done and their error). HANDSYNTH_PROGRESS_SECONDS sets the interval \
+(0: every iteration).\n\n\
+EXAMPLES:\n    \
 handsynth gen-data --subject -o task.json && handsynth solve task.json -o fit\n    \
 handsynth solve -f index,middle thesis_folder -o fit --truth truth.json\n    \
 handsynth solve --jacobian fd --linear dense task.json -o fit_minpack\n\n\
@@ -67,114 +74,143 @@ pub struct Args {
     /// Output folder.
     #[arg(short = 'o', long = "output")]
     pub out: PathBuf,
-    /// Solver (only `lm` here; the genetic algorithm is `-S ga`).
+    /// Solver: lm (this page) or ga (`solve -S ga -h`).
     #[arg(short = 'S', long = "solver", default_value = "lm")]
     pub solver: String,
     /// Initial model (model JSON or URDF); default the nominal hand.
-    #[arg(short = 'i', long = "init")]
+    #[arg(short = 'i', long = "init", value_name = "FILE")]
     pub init: Option<PathBuf>,
     /// Fingers to solve, comma separated (default: all in DATA).
-    #[arg(short = 'f', long = "finger", value_delimiter = ',')]
+    #[arg(
+        short = 'f',
+        long = "finger",
+        value_delimiter = ',',
+        value_name = "F,..."
+    )]
     pub finger: Vec<String>,
     /// Number of common joints expected in the model (checked).
-    #[arg(short = 'c', long = "common")]
+    #[arg(short = 'c', long = "common", hide_short_help = true)]
     pub common: Option<usize>,
-    /// Stages before the joint solve, `;`-separated lists of fingers, e.g. `index,middle;third`.
-    #[arg(short = 's', long = "step")]
+    /// Stages before the joint solve, e.g. `index,middle;third`.
+    ///
+    /// Stages before the joint solve, `;`-separated lists of fingers, e.g.
+    /// `index,middle;third`: each stage fits only its fingers' joints, then the joint solve
+    /// fits them all.
+    #[arg(short = 's', long = "step", hide_short_help = true)]
     pub step: Option<String>,
-    /// LM tolerance (-t).
-    #[arg(short = 't', long = "tolerance")]
+    /// LM tolerance (thesis -t).
+    #[arg(short = 't', long = "tolerance", value_name = "TOL")]
     pub tolerance: Option<f64>,
-    /// LM iteration limit per run (-I).
-    #[arg(short = 'I', long = "iterate")]
+    /// LM iteration limit per run (thesis -I).
+    #[arg(short = 'I', long = "iterate", value_name = "N")]
     pub iterate: Option<usize>,
     /// Jacobian: analytic or fd.
-    #[arg(long, default_value = "analytic")]
+    #[arg(long, default_value = "analytic", hide_short_help = true)]
     pub jacobian: String,
     /// Linear solver: schur (normal equations), schur-qr (orthogonal factorisations: the
     /// condition of J, not JᵀJ; for the minimal number of frames) or dense.
-    #[arg(long, default_value = "schur")]
+    #[arg(long, default_value = "schur", hide_short_help = true)]
     pub linear: String,
     /// Geodesic acceleration of every LM step (second-order correction; Schur solver only).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub geodesic: bool,
     /// Restarts when the fit is not exact.
-    #[arg(long = "restarts")]
+    #[arg(long = "restarts", value_name = "N")]
     pub restarts: Option<usize>,
     /// When no attempt fits exactly: the whole strategy again from the initial model scaled
     /// about its base origin by each factor in turn, the lowest cost kept (default
     /// 0.92,1.08,0.85,1.15; "none": no such attempts; noisy data never fit exactly, so there
     /// they always run).
-    #[arg(long, value_name = "S,...|none")]
+    #[arg(long, value_name = "S,...|none", hide_short_help = true)]
     pub restart_scales: Option<String>,
+    /// Prior weights of the LM runs in turn (default 1,0.1,0.01,0.001,0.0001,0).
+    ///
     /// Prior weights toward the initial model, one LM run each, relaxed in this order
-    /// (comma list; default 1,0.1,0.01,0.001,0.0001,0).
+    /// (comma list; default 1,0.1,0.01,0.001,0.0001,0). convergence.png marks where each
+    /// run starts and its weight.
     #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
     pub prior: Vec<f64>,
     /// The prior runs pull every axis toward its initial line alike, instead of by the
     /// Gaussian prior of `--variability` (how a subject's hand differs from the initial
     /// model); at the minimal number of frames the exact fit nearest in plain axis distance
     /// is then returned.
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub plain_prior: bool,
     /// The pose noise (mm) that the variability prior stands for at weight 1 of `--prior`
     /// (at weight w: MM·√w; default 1).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", hide_short_help = true)]
     pub prior_sigma: Option<f64>,
     /// Inner iterations: after every LM step each frame's angles are re-optimised with the
     /// axes held, by up to this many damped Gauss-Newton steps (0: off; default 10).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub inner: Option<usize>,
     /// Weight of the joint-range penalty on the absolute angles implied by the relative ones
     /// (mm² per rad²; 0: off; default 100).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub range_weight: Option<f64>,
     /// Slack added at both ends of every joint range before the penalty applies, rad.
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub range_slack: Option<f64>,
     /// Basin hopping over the angles when the final fit is not exact: random starting
     /// points per frame for re-solving every frame's angles with the axes held (0: off;
     /// default 16).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", hide_short_help = true)]
     pub angle_starts: Option<usize>,
     /// Basin hopping over the axes: random perturbations of all axes tried after the angle
     /// hops (0: off; default 12).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", hide_short_help = true)]
     pub axis_hops: Option<usize>,
     /// Sizes of the axis perturbations, used in turn, as multiples of 20 rad per mm of the
     /// current RMS nail error (clamped to 1e-4..0.05 rad; positions: 30 mm per rad;
     /// default 1,0.3,3).
-    #[arg(long, value_delimiter = ',', value_name = "X,...")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "X,...",
+        hide_short_help = true
+    )]
     pub hop_sizes: Vec<f64>,
     /// Plateau stop of the runs: a run ends when its cost fell by less than REDUCTION
     /// (relative) over its last WINDOW iterations (0,0: off; default 10,0.001; runs that
     /// finish a near-exact fit never use it).
-    #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "WINDOW,REDUCTION",
+        hide_short_help = true
+    )]
     pub plateau: Vec<f64>,
     /// Plateau stop of the runs with the prior on (0,0: off; default 10,0.001 as
     /// --plateau; 3,0.01 is faster, measured to recover fewer subjects): they only steer
     /// toward the anatomical basin.
-    #[arg(long, value_delimiter = ',', value_name = "WINDOW,REDUCTION")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "WINDOW,REDUCTION",
+        hide_short_help = true
+    )]
     pub prior_plateau: Vec<f64>,
     /// Smallest factor by which an accepted LM step lowers the damping (Nielsen's rule
     /// λ·max(X, 1 − (2ρ − 1)³)), in (0, 1); default 1/3. Measured: 0.1 with --prior
     /// 1,0.01,0.0001,0 is faster at 50 frames (1.55x lower total time over 20 subjects, all
     /// recovered) but recovers fewer subjects near the minimal number of frames.
-    #[arg(long, value_name = "X")]
+    #[arg(long, value_name = "X", hide_short_help = true)]
     pub lambda_decrease: Option<f64>,
     /// Angle re-solves of the basin hopping start every joint of a frame from the same
     /// random point, instead of each finger's own joints from each point with the wrist
     /// held (the best start of each finger kept independently; the default).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub whole_frame_starts: bool,
     /// At the minimal number of frames, stop at the first exact fit instead of running every
     /// attempt and returning the exact fit nearest the initial model.
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub first_exact: bool,
     /// At the minimal number of frames, run the attempts with the shaped pull only, not a
     /// second time with the plain pull (about half the time, fewer subjects recovered).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub shaped_pull_only: bool,
+    /// Noise experiment (App. A): axis direction noise, rad.
+    ///
     /// App. A noise experiment: standard deviation of the axis direction noise added to the
     /// TRUTH to start from, rad (needs a task with its truth).
     #[arg(
@@ -184,6 +220,8 @@ pub struct Args {
         value_name = "RAD"
     )]
     pub noise_rot: f64,
+    /// Noise experiment: axis position noise, mm.
+    ///
     /// App. A: standard deviation of the axis position noise, mm.
     #[arg(
         short = 'N',
@@ -192,6 +230,8 @@ pub struct Args {
         value_name = "MM"
     )]
     pub noise_trans: f64,
+    /// Noise experiment: joint angle noise, rad.
+    ///
     /// App. A: standard deviation of the joint angle noise, rad.
     #[arg(
         short = 'm',
@@ -200,18 +240,27 @@ pub struct Args {
         value_name = "RAD"
     )]
     pub noise_angle: f64,
+    /// Noise experiment: runs per noise level.
+    ///
     /// App. A: runs per noise level (only with noise).
-    #[arg(short = 'r', long = "repetitions", default_value_t = 10)]
+    #[arg(
+        short = 'r',
+        long = "repetitions",
+        default_value_t = 10,
+        value_name = "N"
+    )]
     pub repetitions: usize,
     /// App. A: noise levels; level l of L uses the sigmas scaled by l/L.
-    #[arg(long = "noise-levels", default_value_t = 5)]
+    #[arg(long = "noise-levels", default_value_t = 5, hide_short_help = true)]
     pub noise_levels: usize,
-    /// Seed of the restart perturbations and of the noise experiments.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the restarts and of the noise experiments.
+    #[arg(long, default_value_t = 1, value_name = "N")]
     pub seed: u64,
     /// Characteristic length weighing rotation against position errors, mm.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, hide_short_help = true)]
     pub rot_scale: f64,
+    /// Write the maximum a posteriori fit (noisy data).
+    ///
     /// For noisy data: after the fit, fit again under a Gaussian prior of how hands vary
     /// around the initial model (`--variability`) and write that maximum a posteriori fit,
     /// with posterior standard deviations, instead: where the data alone leave axes far
@@ -223,23 +272,26 @@ pub struct Args {
     /// prior of `--posterior` (standard deviations): relative link length, axis tilt (deg
     /// per component), axis offset (mm per component), and optionally the frame-1 joint
     /// angles (deg), base rotation (deg) and base translation (mm) the initialisation
-    /// estimates. Default: the issue's generic subjects (lengths ±15 %, tilts up to 5°,
+    /// estimates. Default: generic subjects (lengths ±15 %, tilts up to 5°,
     /// offsets up to 2 mm) and 11.5°, 5.7°, 10 mm.
     #[arg(
         long,
         value_delimiter = ',',
-        value_name = "LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]"
+        value_name = "LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]",
+        hide_short_help = true
     )]
     pub variability: Vec<f64>,
     /// Pose noise of the data, mm per translation component (the rotation's: this / ℓ,
     /// `--rot-scale`), for the predicted standard deviations and `--posterior`; default:
     /// estimated from the residual (impossible at the minimal number of frames).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<f64>,
+    /// True model or task, to report axis errors against.
+    ///
     /// Ground truth to report errors against: a model (JSON/URDF, in the data's frame, its
     /// reference configuration = frame 1), or a task JSON with a truth (its truth at that
     /// task's first frame: the same data's); default: DATA's embedded truth, if any.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
 }
 
@@ -319,9 +371,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.solver
         );
     }
-    // A missing DATA is named as such, not as bad data.
-    if std::fs::symlink_metadata(&a.data).is_err() {
-        bail!("not found: {}", a.data.display());
+    // A missing or unreadable DATA is named as such, not as bad data.
+    if let Err(e) = std::fs::symlink_metadata(&a.data) {
+        bail!("cannot read {}: {e}", a.data.display());
     }
     let mut task = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
@@ -476,7 +528,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut bar: Option<indicatif::ProgressBar> = None;
     let mut log = String::from("attempt,run,iteration,cost,lambda,step_norm,accepted,seconds\n");
     let mut curve: Vec<(f64, f64)> = Vec::new();
+    let mut marks: Vec<RunStart> = Vec::new();
+    let mut progress = PlainProgress::for_stderr();
     let sol = solve(&task, &init, &opts, &mut |p| {
+        if marks
+            .last()
+            .is_none_or(|m| (m.attempt, m.run) != (p.attempt, p.run))
+        {
+            marks.push(RunStart {
+                seconds: start.elapsed().as_secs_f64(),
+                attempt: p.attempt,
+                run: p.run,
+            });
+        }
         let it = p.iteration;
         let _ = writeln!(
             log,
@@ -491,7 +555,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             start.elapsed().as_secs_f64()
         );
         curve.push((start.elapsed().as_secs_f64(), it.cost.max(1e-300)));
-        if bar.is_none() && start.elapsed().as_secs_f64() > 1.0 {
+        progress.tick(|| {
+            format!(
+                "solve: attempt {} run {} iteration {} cost {:.3e}",
+                p.attempt + 1,
+                p.run + 1,
+                it.iteration,
+                it.cost
+            )
+        });
+        if bar.is_none() && !progress.plain() && start.elapsed().as_secs_f64() > 1.0 {
             let b = indicatif::ProgressBar::new_spinner();
             b.enable_steady_tick(std::time::Duration::from_millis(200));
             bar = Some(b);
@@ -629,9 +702,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     io::thesis::write_thesis_dir(&a.out, &fitted)
         .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
-    super::angles_out::write_fitted(&a.out, &fitted)?;
     super::write_atomic(&a.out.join("convergence.csv"), log.as_bytes())?;
-    if let Err(e) = plot(&a.out.join("convergence.png"), &curve) {
+    let weights = run_weights(&opts);
+    if let Err(e) = plot(&a.out.join("convergence.png"), &curve, &marks, &weights) {
         eprintln!("warning: no convergence.png: {e}");
     }
     let mut s = String::new();
@@ -713,6 +786,61 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Progress of a long run for a stderr that is not a terminal (a pipe, a log file): a plain
+/// line every few seconds instead of a progress bar, whose redraws a log cannot hold. The
+/// interval is 5 s, or `HANDSYNTH_PROGRESS_SECONDS` (0: every report).
+pub(crate) struct PlainProgress {
+    /// `None` on a terminal (the progress bar is drawn instead).
+    every: Option<f64>,
+    start: Instant,
+    last: f64,
+}
+
+impl PlainProgress {
+    /// Plain lines when stderr is not a terminal, else none.
+    pub(crate) fn for_stderr() -> Self {
+        use std::io::IsTerminal as _;
+        let every = (!std::io::stderr().is_terminal()).then(progress_interval);
+        Self {
+            every,
+            start: Instant::now(),
+            last: 0.0,
+        }
+    }
+
+    /// True when progress goes out as plain lines (stderr is not a terminal).
+    pub(crate) fn plain(&self) -> bool {
+        self.every.is_some()
+    }
+
+    /// Prints `what` with the elapsed seconds when the interval has passed since the last
+    /// line (`what` is only formed then).
+    pub(crate) fn tick(&mut self, what: impl FnOnce() -> String) {
+        let Some(every) = self.every else { return };
+        let t = self.start.elapsed().as_secs_f64();
+        if t - self.last >= every {
+            self.last = t;
+            eprintln!("{}, {t:.1} s", what());
+        }
+    }
+}
+
+/// `HANDSYNTH_PROGRESS_SECONDS` (a non-negative number of seconds), else 5.
+fn progress_interval() -> f64 {
+    match std::env::var("HANDSYNTH_PROGRESS_SECONDS") {
+        Ok(v) => match v.trim().parse::<f64>() {
+            Ok(x) if x >= 0.0 && x.is_finite() => x,
+            _ => {
+                eprintln!(
+                    "warning: HANDSYNTH_PROGRESS_SECONDS={v}: expected a non-negative number of seconds; using 5"
+                );
+                5.0
+            }
+        },
+        Err(_) => 5.0,
+    }
+}
+
 /// "wrote OUT", saying when a previous OUT was replaced (as a whole).
 pub(crate) fn wrote_line(out: &Path, replaced: bool) -> String {
     if replaced {
@@ -744,9 +872,43 @@ fn variability_arg(v: &[f64]) -> anyhow::Result<Variability> {
     Variability::from_values(&rad).context("--variability")
 }
 
-fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
+/// Where an LM run starts in the convergence curve.
+struct RunStart {
+    /// Seconds since the solve started.
+    seconds: f64,
+    attempt: usize,
+    run: usize,
+}
+
+/// The prior weight of each run of an attempt, in order, as the solver schedules them
+/// (`handsynth_synth::solve`): every stage runs the whole prior schedule, the joint solve
+/// after stages one run without the prior; runs after these are basin-hopping runs (no
+/// prior).
+fn run_weights(opts: &SolveOptions) -> Vec<f64> {
+    let mut w = Vec::new();
+    for _ in &opts.stages {
+        w.extend_from_slice(&opts.prior_schedule);
+    }
+    if opts.stages.is_empty() {
+        w.extend_from_slice(&opts.prior_schedule);
+    } else {
+        w.push(0.0);
+    }
+    w
+}
+
+/// convergence.png: log10 cost against time, a vertical dashed line where each run starts
+/// (the prior schedule's runs jump in cost where the prior weakens, which is not a
+/// divergence) and a legend entry per run of the schedule with its prior weight.
+fn plot(
+    path: &Path,
+    curve: &[(f64, f64)],
+    marks: &[RunStart],
+    weights: &[f64],
+) -> anyhow::Result<()> {
+    use plotters::element::DashedPathElement;
     use plotters::prelude::*;
-    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
     root.fill(&WHITE)?;
     let tmax = curve.last().map_or(1.0, |c| c.0).max(1e-3);
     let lo = curve
@@ -763,8 +925,16 @@ fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
     } else {
         (-1.0, 1.0)
     };
+    let attempts = marks.iter().map(|m| m.attempt + 1).max().unwrap_or(1);
     let mut chart = ChartBuilder::on(&root)
-        .caption("LM convergence", ("sans-serif", 20))
+        .caption(
+            if attempts > 1 {
+                format!("LM convergence ({attempts} attempts, runs in order)")
+            } else {
+                "LM convergence (runs in order)".to_string()
+            },
+            ("sans-serif", 20),
+        )
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -774,10 +944,59 @@ fn plot(path: &Path, curve: &[(f64, f64)]) -> anyhow::Result<()> {
         .x_desc("time, s")
         .y_desc("log10 cost (mm²)")
         .draw()?;
-    chart.draw_series(LineSeries::new(
-        curve.iter().map(|c| (c.0, c.1.log10().max(lo))),
-        &BLUE,
-    ))?;
+    chart
+        .draw_series(LineSeries::new(
+            curve.iter().map(|c| (c.0, c.1.log10().max(lo))),
+            &BLUE,
+        ))?
+        .label("cost of each LM iteration")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    // One colour per run of the schedule; the basin-hopping runs after it share grey.
+    let colour = |run: usize| -> RGBColor {
+        if run >= weights.len() {
+            return RGBColor(120, 120, 120);
+        }
+        let t = if weights.len() > 1 {
+            run as f64 / (weights.len() - 1) as f64
+        } else {
+            0.0
+        };
+        // Red (strong prior) through orange to green (no prior).
+        RGBColor(
+            (220.0 - 180.0 * t) as u8,
+            (40.0 + 120.0 * t) as u8,
+            (40.0 + 20.0 * t) as u8,
+        )
+    };
+    let mut labelled: Vec<usize> = Vec::new();
+    for m in marks {
+        let c = colour(m.run);
+        let width = if m.run == 0 && m.attempt > 0 { 3 } else { 2 };
+        let line = DashedPathElement::new(
+            vec![(m.seconds, lo), (m.seconds, hi)],
+            6,
+            4,
+            c.stroke_width(width),
+        );
+        let s = chart.draw_series(std::iter::once(line))?;
+        let key = m.run.min(weights.len());
+        if !labelled.contains(&key) {
+            labelled.push(key);
+            let label = match weights.get(m.run) {
+                Some(w) => format!("run {} starts: prior weight {w}", m.run + 1),
+                None => "basin-hopping run starts: no prior".to_string(),
+            };
+            s.label(label).legend(move |(x, y)| {
+                DashedPathElement::new(vec![(x, y), (x + 20, y)], 4, 3, c.stroke_width(2))
+            });
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
     root.present()?;
     Ok(())
 }
@@ -806,7 +1025,13 @@ truth, and this task has none (write it with `handsynth gen-data`, which embeds 
         );
     }
     let total = (noise.levels * noise.repetitions) as u64;
-    let bar = indicatif::ProgressBar::new(total);
+    let mut progress = PlainProgress::for_stderr();
+    let bar = if progress.plain() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total)
+    };
+    let mut done = 0u64;
     // App. A measures the plain local solver: no inner iterations and no plateau stop
     // unless asked for.
     let mut lm = opts.lm.clone();
@@ -818,6 +1043,13 @@ truth, and this task has none (write it with `handsynth gen-data`, which embeds 
     }
     let runs = noise_experiment(task, &lm, opts.rot_scale, noise, &mut |_, _, r| {
         bar.inc(1);
+        done += 1;
+        progress.tick(|| {
+            format!(
+                "noise: {done}/{total} runs, level {} run {}: largest error {:.2e} rad {:.2e} mm",
+                r.level, r.repetition, r.max_error.0, r.max_error.1
+            )
+        });
         bar.set_message(format!(
             "level {} run {}: {:.2e} rad {:.2e} mm",
             r.level, r.repetition, r.max_error.0, r.max_error.1
@@ -982,5 +1214,59 @@ fn plateau_arg(flag: &str, v: &[f64]) -> anyhow::Result<Option<(usize, f64)>> {
         other => bail!(
             "{flag} {other:?}: expected WINDOW,REDUCTION (a whole number of iterations and a relative reduction in [0, 1))"
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_weights_follow_the_schedule_and_stages() {
+        let mut o = SolveOptions {
+            prior_schedule: vec![1.0, 0.1, 0.0],
+            ..SolveOptions::default()
+        };
+        assert_eq!(run_weights(&o), vec![1.0, 0.1, 0.0]);
+        o.stages = vec![
+            Stage {
+                branches: vec!["index".into()],
+            },
+            Stage {
+                branches: vec!["middle".into()],
+            },
+        ];
+        assert_eq!(run_weights(&o), vec![1.0, 0.1, 0.0, 1.0, 0.1, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn convergence_plot_marks_every_run() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let p = dir.path().join("c.png");
+        let curve: Vec<(f64, f64)> = (0..30)
+            .map(|i| (i as f64 * 0.1, 10f64.powi(-(i % 10))))
+            .collect();
+        let marks: Vec<RunStart> = (0..4)
+            .map(|k| RunStart {
+                seconds: k as f64 * 1.0,
+                attempt: 0,
+                run: k,
+            })
+            .collect();
+        plot(&p, &curve, &marks, &[1.0, 0.01, 0.0]).expect("plot");
+        let img = image::open(&p).expect("png").to_rgb8();
+        // The dashed line of the second run (prior weight 0.01) at 1 s is drawn in its colour,
+        // with gaps: some pixels of its column are, some are not.
+        let (w, h) = img.dimensions();
+        let coloured = |x: u32| {
+            (0..h)
+                .filter(|&y| {
+                    let [r, g, b] = img.get_pixel(x, y).0.map(i32::from);
+                    r > b + 40 && g > 40 && r > 60
+                })
+                .count()
+        };
+        let best = (0..w).map(coloured).max().unwrap_or(0);
+        assert!(best > 50 && best < h as usize - 20, "{best}");
     }
 }

@@ -3,8 +3,13 @@
 //! The thesis's two solvers give some short options different meanings (`-t` is the LM
 //! tolerance but the GA's threading switch, `-i` the LM's initial model but the GA's inverse
 //! fitness, `-N` and `-m` noise options of the LM but the GA's MINPACK and mutation
-//! switches). `handsynth solve` therefore reads its command line with the LM's options
-//! unless `-S ga` is given, in which case it is read with [`Args`] below (see `main.rs`).
+//! switches). Here every short option of `handsynth solve` means one thing: `-i` is the
+//! initial model under both solvers, and the GA's threading, MINPACK, mutation and inverse
+//! switches are long-only (`--threaded`, `--minpack`, `--mutation`, `--inverse`). The LM's
+//! `-t`, `-N` and `-m` have no GA counterpart and are refused under `-S ga` with the long
+//! option meant (docs/THESIS-MAP.md). `handsynth solve` reads its command line with the
+//! LM's options unless `-S ga` is given, in which case it is read with [`Args`] below (see
+//! `main.rs`).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,13 +30,14 @@ use serde::Serialize;
 #[derive(Parser, Debug, Clone)]
 #[command(
     name = "handsynth solve -S ga",
+    bin_name = "handsynth solve",
     about = "Global search for every mechanism that moves like the data (hybrid GA)",
     long_about = "Searches for exact solutions of the design equations (thesis eq. 4.29) with \
 the hybrid genetic algorithm of thesis §5.3.3 and App. B: individuals are real vectors (each \
 joint axis as a direction and a point, each joint's angles across the frames), bred by \
 fitness-proportional selection, gene-swap crossover, mutation and elitism (or differential \
 evolution with -E), on one or more islands, each individual moved to its local minimum by \
-Levenberg-Marquardt before it is ranked (-N, on by default here; --pure turns it off).\n\n\
+Levenberg-Marquardt before it is ranked (--minpack, on by default here; --pure turns it off).\n\n\
 Without an anatomical start (--init random, the default) the search finds mechanisms that \
 move exactly like the data but need not look like a hand (thesis Fig. 5.2); --init nominal or \
 --init FILE seeds part of the population from that model and pulls the local search toward \
@@ -46,11 +52,21 @@ the genes; an edited or foreign one is refused with the place of the fault.\n\n\
 OUT is checked before the search starts. During the run it holds the live checkpoint; the \
 results are written into a staging folder beside OUT and moved into place as a whole at the \
 end (an existing OUT is replaced as a whole, the final checkpoint with it).\n\n\
-OUT receives model.json, model.urdf, axes.txt, anglesTest.txt, angles.csv and angles.npz (the \
-best solution's), summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
+OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (the best solution), \
+summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
 Fig. 5.1), checkpoint.json and solutions/ (the --solutions K best distinct exact solutions, \
-JSON, URDF and solution_K.angles.csv/.npz, with their distance from the nominal hand).",
-    after_help = "EXAMPLES:\n    \
+JSON and URDF, with their distance from the nominal hand).",
+    after_help = "EXAMPLE: handsynth solve -S ga task.json -o ga_out -T 10m -i nominal\n\
+`handsynth solve -S ga --help` shows all options, examples and exit status.\n\
+The thesis's GA flags -t -N -m -i: --threaded --minpack --mutation --inverse.",
+    after_long_help = "SHORT FLAGS:\n    Every short flag of `handsynth solve` means one thing \
+under -S lm and -S ga: -i is the initial model (--init), and the thesis's GA switches -t, -N, -m \
+and -i are long-only (--threaded, --minpack, --mutation, --inverse). The LM's -t (--tolerance), \
+-N (--noise-trans) and -m (--noise-angle) have no GA counterpart and are refused here.\n\n\
+PROGRESS:\n    On a terminal, a progress bar. Otherwise (stderr piped or redirected) one line on \
+stderr every 5 s: generation, best error and fitness, distinct solutions, elapsed seconds. \
+HANDSYNTH_PROGRESS_SECONDS sets the interval (0: every generation).\n\n\
+EXAMPLES:\n    \
 handsynth gen-data --subject --poses 27 -o task.json\n    \
 handsynth solve -S ga task.json -o ga_out -T 10m --seed 3 --solutions 5\n    \
 handsynth solve -S ga task.json -o ga_out --resume\n    \
@@ -59,123 +75,211 @@ EXIT STATUS:\n    0 finished (target reached or a limit hit), 1 bad data or fail
 130 interrupted (Ctrl-C or SIGTERM; the best so far and the checkpoint written)."
 )]
 pub struct Args {
-    /// A handsynth.task/1 JSON file or a thesis-format folder.
+    /// Task JSON or thesis-format folder.
     #[arg(value_name = "DATA")]
     pub data: PathBuf,
     /// Output folder.
     #[arg(short = 'o', long = "output")]
     pub out: PathBuf,
-    /// Solver; must be `ga` here.
+    /// Solver: ga (this page) or lm (`solve -h`).
     #[arg(short = 'S', long = "solver")]
     pub solver: String,
-    /// Fingers to solve (comma separated; default: those in DATA).
-    #[arg(short = 'f', long = "finger", value_delimiter = ',')]
+    /// Fingers to solve, comma separated (default: all in DATA).
+    #[arg(
+        short = 'f',
+        long = "finger",
+        value_delimiter = ',',
+        value_name = "F,..."
+    )]
     pub finger: Vec<String>,
     /// Common degrees of freedom (checked against the model).
-    #[arg(short = 'c', long = "common")]
+    #[arg(short = 'c', long = "common", hide_short_help = true)]
     pub common: Option<usize>,
     /// Accepted for compatibility with the thesis's solver; stages are an LM option.
-    #[arg(short = 's', long = "step")]
+    #[arg(short = 's', long = "step", hide_short_help = true)]
     pub step: Option<String>,
-    /// Threading (thesis `-t`); threading is always on here, see --threads.
-    #[arg(short = 't', long = "threaded")]
+    /// Threading (thesis `-t`; long-only here: `-t` is the LM tolerance); threading is
+    /// always on here, see --threads.
+    #[arg(long = "threaded", hide_short_help = true)]
     pub threaded: bool,
+    /// Threads (default: all cores; the result does not depend on it).
+    ///
     /// Threads for the evaluation (default: all cores). The result does not depend on it.
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// Move every individual to its local minimum with LM before ranking (thesis `-N`; the
-    /// default here).
-    #[arg(short = 'N', long = "minpack")]
+    /// Move every individual to its local minimum with LM before ranking (thesis `-N`;
+    /// long-only here: `-N` is the LM's --noise-trans; the default here).
+    #[arg(long = "minpack", hide_short_help = true)]
     pub minpack: bool,
-    /// Pure GA: no local search (turns -N off).
+    /// Pure GA: no local search (turns --minpack off).
     #[arg(long, conflicts_with = "minpack")]
     pub pure: bool,
     /// LM iterations per individual and generation.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, hide_short_help = true)]
     pub local_iterations: usize,
-    /// Inverse fitness 1/error (thesis `-i`; the default here).
-    #[arg(short = 'i', long = "inverse")]
+    /// Inverse fitness 1/error (thesis `-i`; long-only here: `-i` is --init; the default
+    /// here).
+    #[arg(long = "inverse", hide_short_help = true)]
     pub inverse: bool,
     /// Linear fitness (worst error − error) instead of the inverse.
-    #[arg(long, conflicts_with = "inverse")]
+    #[arg(long, conflicts_with = "inverse", hide_short_help = true)]
     pub linear: bool,
+    /// Differential evolution (thesis `-E`).
+    ///
     /// Differential evolution instead of the GA's crossover and mutation (thesis `-E`).
     #[arg(short = 'E', long = "differential")]
     pub differential: bool,
+    /// Population per island (thesis `-p`).
+    ///
     /// Population per island (thesis `-p`; its default was 1000 for a GA whose local search
     /// took seconds; with the hybrid and this LM a small population is faster).
-    #[arg(short = 'p', long = "popsize", default_value_t = 20)]
+    #[arg(short = 'p', long = "popsize", default_value_t = 20, value_name = "N")]
     pub popsize: usize,
+    /// Crossover rate (thesis `-C`; with -E: CR).
+    ///
     /// Crossover rate (thesis `-C`, Table B.1); with -E the crossover probability CR.
-    #[arg(short = 'C', long = "crossover", default_value_t = 0.1)]
+    #[arg(
+        short = 'C',
+        long = "crossover",
+        default_value_t = 0.1,
+        value_name = "X"
+    )]
     pub crossover: f64,
-    /// Mutation rate (thesis `-m`, Table B.1); with -E the differential weight F.
-    #[arg(short = 'm', long = "mutation", default_value_t = 0.5)]
+    /// Mutation rate (thesis `-m`, long-only here; with -E: F).
+    ///
+    /// Mutation rate (thesis `-m`, Table B.1; long-only here: `-m` is the LM's
+    /// --noise-angle); with -E the differential weight F.
+    #[arg(long = "mutation", default_value_t = 0.5, value_name = "X")]
     pub mutation: f64,
     /// Migration rate between islands (thesis `-M`).
-    #[arg(short = 'M', long = "migration", default_value_t = 0.01)]
+    #[arg(
+        short = 'M',
+        long = "migration",
+        default_value_t = 0.01,
+        hide_short_help = true
+    )]
     pub migration: f64,
     /// Number of islands (thesis `-A`).
-    #[arg(short = 'A', long = "archipelago", default_value_t = 1)]
+    #[arg(
+        short = 'A',
+        long = "archipelago",
+        default_value_t = 1,
+        value_name = "N"
+    )]
     pub archipelago: usize,
     /// Generation limit (thesis `-g`).
-    #[arg(short = 'g', long = "generations", default_value_t = 1000)]
+    #[arg(
+        short = 'g',
+        long = "generations",
+        default_value_t = 1000,
+        value_name = "N"
+    )]
     pub generations: u64,
     /// Fitness target (thesis `-F`; a solution has fitness above it).
-    #[arg(short = 'F', long = "fitness", default_value_t = 1e12)]
+    #[arg(
+        short = 'F',
+        long = "fitness",
+        default_value_t = 1e12,
+        hide_short_help = true
+    )]
     pub fitness: f64,
+    /// Time limit: hours (thesis `-T`), or 90s, 10m, 2h.
+    ///
     /// Time limit: hours as the thesis's `-T` (e.g. `0.5`), or with a unit: `90s`, `10m`, `2h`.
-    #[arg(short = 'T', long = "time-limit", value_parser = parse_duration)]
+    #[arg(short = 'T', long = "time-limit", value_parser = parse_duration, value_name = "TIME")]
     pub time_limit: Option<Duration>,
     /// Eliteness: fraction copied unchanged (Table B.1).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, hide_short_help = true)]
     pub elite: f64,
     /// Seed of every random stream.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_name = "N")]
     pub seed: u64,
+    /// Start: random, nominal or a model file (JSON/URDF).
+    ///
     /// Starting point: `random` (no anatomical knowledge: axes and angles drawn in a box
     /// around the data), `nominal` (the built-in hand), or a model file (JSON or URDF).
-    #[arg(long, default_value = "random")]
+    #[arg(short = 'i', long, default_value = "random", value_name = "START")]
     pub init: String,
     /// Prior weight toward the --init model in the local search (relaxed to zero within each
     /// polish); 0 disables it. Only with --init nominal or FILE.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, hide_short_help = true)]
     pub prior: f64,
     /// Do not seed the population with Synthesis I's default LM fit from the --init model
     /// (by default, with --init nominal or FILE, `solve -S lm`'s whole strategy runs first
     /// and its result joins the seeds).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub no_lm_seed: bool,
     /// Checkpoint file (default OUT/checkpoint.json).
-    #[arg(long)]
+    #[arg(long, hide_short_help = true)]
     pub checkpoint: Option<PathBuf>,
     /// Checkpoint every this many generations.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, hide_short_help = true)]
     pub checkpoint_every: u64,
     /// Continue the run saved in the checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Start a new run, replacing an existing checkpoint.
+    ///
     /// Start a new run even though the checkpoint file exists, replacing it (without this a
     /// fresh run refuses to: --resume continues the saved run).
     #[arg(long, conflicts_with = "resume")]
     pub overwrite: bool,
-    /// Write the K best distinct exact solutions to OUT/solutions/.
-    #[arg(long, default_value_t = 5)]
+    /// The K best distinct exact solutions to write to OUT/solutions/.
+    #[arg(long, default_value_t = 5, value_name = "K")]
     pub solutions: usize,
+    /// Keep searching after the target to collect solutions.
+    ///
     /// Keep searching after the target is reached (to collect distinct solutions) until a
     /// limit.
     #[arg(long)]
     pub keep_going: bool,
     /// Two exact solutions whose axes differ by less than this (mm, directions weighed by
     /// --rot-scale) are the same solution.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, hide_short_help = true)]
     pub distinct_tol: f64,
     /// mm per rad weighing rotation against position residuals.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, hide_short_help = true)]
     pub rot_scale: f64,
-    /// A model file with the true hand, to report errors against.
-    #[arg(long)]
+    /// A model file of the true hand, to report errors against.
+    #[arg(long, value_name = "FILE")]
     pub truth: Option<PathBuf>,
+    /// The LM's `-t/--tolerance`, refused here (the GA's local search has no tolerance).
+    #[arg(short = 't', long = "tolerance", hide = true, value_name = "TOL")]
+    pub lm_tolerance: Option<String>,
+    /// The LM's `-N/--noise-trans`, refused here.
+    #[arg(short = 'N', long = "noise-trans", hide = true, value_name = "MM")]
+    pub lm_noise_trans: Option<String>,
+    /// The LM's `-m/--noise-angle`, refused here.
+    #[arg(short = 'm', long = "noise-angle", hide = true, value_name = "RAD")]
+    pub lm_noise_angle: Option<String>,
+}
+
+impl Args {
+    /// The LM-only options given on a GA command line, refused with what they mean and the
+    /// long flag of the GA's thesis namesake.
+    pub fn lm_only_options(&self) -> Option<String> {
+        let mut why = Vec::new();
+        if let Some(v) = &self.lm_tolerance {
+            why.push(format!(
+                "-t/--tolerance {v} is the LM's tolerance (solve -S lm); the GA's local search \
+has no tolerance (it runs --local-iterations LM iterations per individual), and the thesis's GA \
+threading switch -t is --threaded here"
+            ));
+        }
+        if let Some(v) = &self.lm_noise_trans {
+            why.push(format!(
+                "-N/--noise-trans {v} is the LM noise experiment's position noise (solve -S lm); \
+the thesis's GA switch -N (local search by MINPACK) is --minpack here, on by default"
+            ));
+        }
+        if let Some(v) = &self.lm_noise_angle {
+            why.push(format!(
+                "-m/--noise-angle {v} is the LM noise experiment's angle noise (solve -S lm); \
+the thesis's GA mutation rate -m is --mutation here"
+            ));
+        }
+        (!why.is_empty()).then(|| why.join("\n"))
+    }
 }
 
 /// `90s`, `10m`, `2h`, or a bare number of hours (the thesis's `-T`).
@@ -244,6 +348,12 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
         Ok(a) => a,
         Err(e) => e.exit(),
     };
+    if let Some(why) = a.lm_only_options() {
+        use clap::CommandFactory as _;
+        Args::command()
+            .error(clap::error::ErrorKind::ArgumentConflict, why)
+            .exit();
+    }
     let r = execute(&a)?;
     if r.termination == handsynth_synth::ga::GaTermination::Interrupted {
         return Err(super::Interrupted { out: a.out }.into());
@@ -279,9 +389,9 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     if a.solver != "ga" {
         bail!("-S {}: expected ga", a.solver);
     }
-    // A missing DATA is named as such, not as bad data.
-    if std::fs::symlink_metadata(&a.data).is_err() {
-        bail!("not found: {}", a.data.display());
+    // A missing or unreadable DATA is named as such, not as bad data.
+    if let Err(e) = std::fs::symlink_metadata(&a.data) {
+        bail!("cannot read {}: {e}", a.data.display());
     }
     let original = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
@@ -378,7 +488,12 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         .build()
         .context("cannot start the thread pool")?;
     let start = Instant::now();
-    let bar = indicatif::ProgressBar::new(opts.generations);
+    let mut progress = super::solve::PlainProgress::for_stderr();
+    let bar = if progress.plain() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(opts.generations)
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
@@ -389,6 +504,12 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         .install(|| {
             run(&ga, &opts, resume, Some(&ck), &stop, &mut |s| {
                 bar.set_position(s.generation);
+                progress.tick(|| {
+                    format!(
+                        "ga: generation {}/{}, best error {:.3e}, best fitness {:.3e}, {} distinct solution(s)",
+                        s.generation, opts.generations, s.best_error, s.best_fitness, s.archived
+                    )
+                });
                 bar.set_message(format!(
                     "best fitness {:.3e}, {} distinct solution(s)",
                     s.best_fitness, s.archived
@@ -518,7 +639,6 @@ fn write_outputs(
     };
     io::thesis::write_thesis_dir(&a.out, &fitted)
         .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
-    super::angles_out::write_fitted(&a.out, &fitted)?;
     // Fitness history (thesis Fig. 5.1).
     let mut csv =
         String::from("generation,best_fitness,mean_fitness,best_error,archived,seconds\n");
@@ -580,10 +700,6 @@ fn write_outputs(
             if let Ok(u) = io::urdf::model_to_urdf(&m) {
                 super::write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
             }
-            let mut q = vec![vec![0.0; problem.n_joints()]];
-            q.extend(stt.angles.iter().cloned());
-            let prefix = format!("solution_{:02}.", i + 1);
-            super::angles_out::write_angles(&sol_dir, &prefix, &m, &q, task)?;
         }
     }
     let summary = Summary {
