@@ -73,8 +73,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    // `solve -S ga` has the GA's own options (thesis App. D.1.2), some of whose short names
-    // mean other things to the LM: it is parsed separately (cmd/solve_ga.rs).
+    // `solve -S ga` has the GA's own options (thesis App. D.1.2): it is parsed separately
+    // (cmd/solve_ga.rs). A short name means the same under both solvers; the thesis's GA
+    // short names that the LM uses otherwise are long-only there.
     let argv: Vec<String> = std::env::args().collect();
     let result =
         if argv.get(1).map(String::as_str) == Some("solve") && cmd::solve_ga::selects_ga(&argv) {
