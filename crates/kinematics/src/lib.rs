@@ -29,9 +29,10 @@ pub mod hand;
 pub mod io;
 pub mod limits;
 mod model;
+mod numfmt;
 pub mod task;
 
-pub use anchors::{anchors, ANCHOR_PARALLEL_ANGLE};
+pub use anchors::{anchors, normal_feet, ANCHOR_PARALLEL_ANGLE};
 pub use dh::{branch_dh, DhChain, DhParams};
 pub use error::Error;
 pub use fk::{

@@ -4,8 +4,8 @@
 use handsynth_dualquat::{DualQuat, Line};
 use serde::{Deserialize, Serialize};
 
-use crate::io::braces::fmt_num;
 use crate::limits::{MAX_ANGLE_RAD, MAX_TRANSLATION_MM};
+use crate::numfmt::fmt_num;
 use crate::Error;
 
 /// One revolute joint: its axis as a Plücker line in the model's reference configuration

@@ -188,7 +188,7 @@ impl Task {
                         return Err(Error::Limit {
                             context: format!("{context}: branch `{b}`, frame {f}"),
                             what: "the pose's translation |t|".into(),
-                            value: format!("{} mm", crate::io::braces::fmt_num(t)),
+                            value: format!("{} mm", crate::numfmt::fmt_num(t)),
                             limit: format!("{MAX_TRANSLATION_MM} mm"),
                         });
                     }
@@ -225,7 +225,7 @@ impl Task {
                         return Err(Error::Limit {
                             context: format!("{context}: truth frame {f}, joint {j}"),
                             what: "the angle's magnitude".into(),
-                            value: format!("{} rad", crate::io::braces::fmt_num(x)),
+                            value: format!("{} rad", crate::numfmt::fmt_num(x)),
                             limit: format!("{MAX_TRUTH_ANGLE_RAD} rad (finite)"),
                         });
                     }

@@ -16,8 +16,9 @@
 //! * **Common normals**: from the foot on axis `i` to the foot on axis `i+1`, for every
 //!   consecutive pair of the common chain, and from the last common axis to the first axis of
 //!   each branch. Intersecting axes give a zero-length normal; it is kept (so the counts are
-//!   the chain's structure) and simply draws nothing. Axes closer than [`NEAR_PARALLEL`] to parallel use the
-//!   normal through the previous joint's location.
+//!   the chain's structure) and simply draws nothing. Axes closer than
+//!   [`handsynth_kinematics::ANCHOR_PARALLEL_ANGLE`] to parallel use the normal through the
+//!   previous joint's location ([`handsynth_kinematics::normal_feet`], the solver's rule too).
 //! * **Links**: the polyline base origin → joint locations of the common chain, then for each
 //!   branch from the last common joint location through its own to the nail.
 //! * **Nail frame**: the nail pose's `x`, `y`, `z` axes, [`SceneStyle::frame_length`] long, and
@@ -25,15 +26,10 @@
 //!   is glued flat on the nail, `z` out of it).
 
 use handsynth_dualquat::{DualQuat, Line};
-use handsynth_kinematics::{axes_at, fk_all, Task, TreeModel};
+use handsynth_kinematics::{axes_at, fk_all, normal_feet, Task, TreeModel};
 use nalgebra::Vector3;
 
 use crate::Error;
-
-/// Below this angle (rad, 5°) two consecutive axes count as parallel for drawing: their
-/// common normal is taken through the previous joint's location instead of the feet of the
-/// exact common normal, which lie arbitrarily far away for nearly parallel axes.
-pub const NEAR_PARALLEL: f64 = 0.087;
 
 /// Which chain of the tree a piece belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -297,12 +293,7 @@ impl Scene {
             Some(p) => {
                 // Nearly parallel axes have no well-defined common normal (its feet run off to
                 // infinity as the angle goes to zero); use the one through the previous joint.
-                let (fp, fi) = if axes[p].angle_to(&axes[i]) < NEAR_PARALLEL {
-                    let fp = axes[p].closest_point(&location[p]);
-                    (fp, axes[i].closest_point(&fp))
-                } else {
-                    axes[p].common_normal(&axes[i])
-                };
+                let (fp, fi) = normal_feet(&axes[p], &axes[i], &location[p]);
                 cover[p].push(fp);
                 cover[i].push(fi);
                 location[i] = fi;
