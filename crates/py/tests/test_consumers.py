@@ -4,10 +4,15 @@ reproduce handsynth's forward kinematics at random configurations within the joi
 for the nominal hand, a random subject and a model fitted by ``hs.solve``.
 
 ``mujoco`` and ``yourdfpy`` are installed by crates/py/ci/check.sh; a missing one fails the
-import (no skip)."""
+import (no skip). The joint-angle files test runs the `handsynth` binary from $HANDSYNTH_BIN
+(check.sh sets it), else the cargo target folder's, and fails when there is none."""
 
+import csv
 import os
+import pathlib
 import re
+import shutil
+import subprocess
 
 # Offscreen GL for the render test, chosen before mujoco is imported (EGL: Debian libegl1,
 # libegl-mesa0).
@@ -184,3 +189,53 @@ def test_headless_render_shows_the_hand(tmp_path):
     img = mod.render(str(path), width=320, height=240).astype(int)
     skin = (img[..., 0] > img[..., 2] + 30).mean()
     assert 0.05 < skin < 0.9, f"skin-coloured share of the picture: {skin:.3f}"
+
+
+def handsynth_bin():
+    root = pathlib.Path(__file__).resolve().parents[3]
+    cands = [os.environ.get("HANDSYNTH_BIN")]
+    target = os.environ.get("CARGO_TARGET_DIR")
+    if target:
+        cands.append(os.path.join(target, "debug", "handsynth"))
+    cands += [str(root / "target" / "debug" / "handsynth"), shutil.which("handsynth")]
+    for c in cands:
+        if c and os.access(c, os.X_OK):
+            return c
+    pytest.fail(
+        "the handsynth binary was not found: build it (cargo build -p handsynth) and set "
+        "HANDSYNTH_BIN, as crates/py/ci/check.sh does"
+    )
+
+
+def test_angles_npz_equals_csv_and_names_the_mjcf_joints(tmp_path):
+    """`handsynth solve` writes the joint angles as angles.csv and angles.npz: np.load gives
+    the CSV's numbers exactly (float64, [frames, joints]), the frame indices, and the joint
+    names, which are the MJCF's hinge joints in order."""
+    exe = handsynth_bin()
+    task = tmp_path / "t.json"
+    out = tmp_path / "fit"
+    for args in (
+        ["gen-data", "--subject", "--seed", "3", "--poses", "30", "-o", str(task)],
+        ["solve", str(task), "-o", str(out)],
+    ):
+        r = subprocess.run([exe, *args], capture_output=True, text=True)
+        assert r.returncode == 0, f"handsynth {args}: {r.stderr}"
+    with open(out / "angles.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    assert header[0] == "frame" and len(body) == 30
+    table = np.array([[float(c) if c else np.nan for c in r[1:]] for r in body])
+    with np.load(out / "angles.npz") as z:
+        assert sorted(z.files) == ["angles", "frame", "joint_names"]
+        angles, names, frame = z["angles"], z["joint_names"], z["frame"]
+    assert angles.dtype == np.float64 and angles.shape == (30, 26)
+    assert frame.dtype == np.int64 and frame.tolist() == [int(r[0]) for r in body]
+    assert names.dtype.kind == "U" and names.tolist() == header[1:]
+    np.testing.assert_array_equal(angles, table)
+    m = mujoco.MjModel.from_xml_path(str(out / "model.mjcf.xml"))
+    hinges = [
+        mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        for j in range(m.njnt)
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+    ]
+    assert hinges == header[1:]
