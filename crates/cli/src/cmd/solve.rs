@@ -48,7 +48,7 @@ With --noise-rot/--noise-trans/--noise-angle (thesis App. A) it instead starts p
 the task's TRUTH perturbed by Gaussian noise, --repetitions runs at each of --noise-levels \
 levels, and writes noise.csv and noise.png (final axis errors against the noise level).\n\n\
 OUT receives model.json, model.urdf, model.mjcf.xml (MuJoCo), axes.txt, anglesTest.txt (thesis \
-format, plus the data's <finger>FK.txt), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
+format, plus the data's <finger>FK.txt), angles.csv and angles.npz (joint angles per frame, rad), summary.json (with the options the solve ran with), convergence.csv and convergence.png (and, where several distinct \
 hands fit the data exactly, the others as alternative_K.json). Parameters the data does not \
 determine are reported as such, never as measured. OUT is checked before the solve starts, \
 written as a whole (into a staging folder beside it, then moved into place; an existing OUT is \
@@ -702,6 +702,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     io::thesis::write_thesis_dir(&a.out, &fitted)
         .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    super::angles_out::write_fitted(&a.out, &fitted)?;
     super::write_atomic(&a.out.join("convergence.csv"), log.as_bytes())?;
     let weights = run_weights(&opts);
     if let Err(e) = plot(&a.out.join("convergence.png"), &curve, &marks, &weights) {

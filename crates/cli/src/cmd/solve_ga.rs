@@ -52,10 +52,10 @@ the genes; an edited or foreign one is refused with the place of the fault.\n\n\
 OUT is checked before the search starts. During the run it holds the live checkpoint; the \
 results are written into a staging folder beside OUT and moved into place as a whole at the \
 end (an existing OUT is replaced as a whole, the final checkpoint with it).\n\n\
-OUT receives model.json, model.urdf, axes.txt, anglesTest.txt (the best solution), \
-summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
+OUT receives model.json, model.urdf, axes.txt, anglesTest.txt, angles.csv and angles.npz (the \
+best solution's), summary.json, fitness.csv and fitness.png (best and mean fitness per generation, thesis \
 Fig. 5.1), checkpoint.json and solutions/ (the --solutions K best distinct exact solutions, \
-JSON and URDF, with their distance from the nominal hand).",
+JSON, URDF and solution_K.angles.csv/.npz, with their distance from the nominal hand).",
     after_help = "EXAMPLE: handsynth solve -S ga task.json -o ga_out -T 10m -i nominal\n\
 `handsynth solve -S ga --help` shows all options, examples and exit status.\n\
 The thesis's GA flags -t -N -m -i: --threaded --minpack --mutation --inverse.",
@@ -639,6 +639,7 @@ fn write_outputs(
     };
     io::thesis::write_thesis_dir(&a.out, &fitted)
         .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    super::angles_out::write_fitted(&a.out, &fitted)?;
     // Fitness history (thesis Fig. 5.1).
     let mut csv =
         String::from("generation,best_fitness,mean_fitness,best_error,archived,seconds\n");
@@ -700,6 +701,10 @@ fn write_outputs(
             if let Ok(u) = io::urdf::model_to_urdf(&m) {
                 super::write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
             }
+            let mut q = vec![vec![0.0; problem.n_joints()]];
+            q.extend(stt.angles.iter().cloned());
+            let prefix = format!("solution_{:02}.", i + 1);
+            super::angles_out::write_angles(&sol_dir, &prefix, &m, &q, task)?;
         }
     }
     let summary = Summary {
