@@ -45,7 +45,8 @@ pub use lm::{
 };
 pub use problem::{Axis, Prior, Problem, State};
 pub use solve::{
-    check_frames, fitted_model, is_square, solve, PosteriorFit, Solution, SolveOptions, Stage,
+    check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, OptionKey,
+    PosteriorFit, Solution, SolveOptions, Stage, OPTION_KEYS,
 };
 
 /// Shared by the unit tests.

@@ -37,6 +37,79 @@ pub enum LinearSolver {
     SchurQr,
 }
 
+impl JacobianMode {
+    /// Every mode with its name (as in options files, on the command line and in Python).
+    pub const NAMES: [(&'static str, JacobianMode); 2] = [
+        ("analytic", JacobianMode::Analytic),
+        ("fd", JacobianMode::FiniteDifference),
+    ];
+
+    /// The name of the mode.
+    pub fn name(self) -> &'static str {
+        name_of(&Self::NAMES, self)
+    }
+}
+
+impl LinearSolver {
+    /// Every solver with its name (as in options files, on the command line and in Python).
+    pub const NAMES: [(&'static str, LinearSolver); 3] = [
+        ("schur", LinearSolver::Schur),
+        ("schur-qr", LinearSolver::SchurQr),
+        ("dense", LinearSolver::Dense),
+    ];
+
+    /// The name of the solver.
+    pub fn name(self) -> &'static str {
+        name_of(&Self::NAMES, self)
+    }
+}
+
+/// The name of `v` in `table` (every variant is listed).
+fn name_of<T: PartialEq + Copy>(table: &[(&'static str, T)], v: T) -> &'static str {
+    table.iter().find(|(_, x)| *x == v).map_or("", |(n, _)| *n)
+}
+
+/// The value named `s` in `table`, or an error naming `what` and the choices.
+fn parse_named<T: Copy>(what: &str, table: &[(&'static str, T)], s: &str) -> Result<T, Error> {
+    table
+        .iter()
+        .find(|(n, _)| *n == s)
+        .map(|(_, v)| *v)
+        .ok_or_else(|| {
+            let names: Vec<String> = table.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+            Error::InvalidOptions(format!(
+                "{what}: expected {}, got \"{s}\"",
+                names.join(" or ")
+            ))
+        })
+}
+
+impl std::str::FromStr for JacobianMode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        parse_named("jacobian", &Self::NAMES, s)
+    }
+}
+
+impl std::str::FromStr for LinearSolver {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        parse_named("linear", &Self::NAMES, s)
+    }
+}
+
+impl std::fmt::Display for JacobianMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::fmt::Display for LinearSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Options of one Levenberg-Marquardt run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LmOptions {
@@ -138,31 +211,37 @@ impl LmOptions {
         }
         if self.max_iterations == 0 {
             return Err(Error::InvalidOptions(
-                "the iteration limit must be at least 1".into(),
+                "the iteration limit must be at least 1 (max_iterations)".into(),
             ));
         }
         if !(self.initial_lambda > 0.0 && self.initial_lambda.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "initial damping must be positive, got {}",
+                "initial damping must be positive (initial_lambda), got {}",
                 self.initial_lambda
             )));
         }
         if !(0.0..1.0).contains(&self.plateau_reduction) {
             return Err(Error::InvalidOptions(format!(
-                "the plateau reduction must be in [0, 1), got {}",
+                "the plateau reduction must be in [0, 1) (plateau_reduction), got {}",
                 self.plateau_reduction
             )));
         }
         if !(self.lambda_decrease > 0.0 && self.lambda_decrease < 1.0) {
             return Err(Error::InvalidOptions(format!(
-                "the damping decrease factor must be in (0, 1), got {}",
+                "the damping decrease factor must be in (0, 1) (lambda_decrease), got {}",
                 self.lambda_decrease
             )));
         }
         if !(self.cost_floor >= 0.0) {
             return Err(Error::InvalidOptions(format!(
-                "cost floor must be non-negative, got {}",
+                "cost_floor must be non-negative, got {}",
                 self.cost_floor
+            )));
+        }
+        if self.jacobian == JacobianMode::FiniteDifference && self.linear != LinearSolver::Dense {
+            return Err(Error::InvalidOptions(format!(
+                "the finite-difference Jacobian (jacobian \"fd\") is only available with the dense solver (linear \"dense\"), not with \"{}\"",
+                self.linear
             )));
         }
         Ok(())

@@ -87,11 +87,13 @@ use crate::quality::{identifiability_with, Identifiability};
 use crate::Error;
 
 mod hops;
+mod keys;
 mod options;
 mod posterior;
 mod prior_path;
 
 pub use hops::hop;
+pub use keys::{finite_number, OptionKey, OPTION_KEYS};
 pub use options::{SolveOptions, Stage};
 use posterior::posterior_fit;
 use prior_path::{attempt, PriorPath};
@@ -145,6 +147,87 @@ pub struct Solution {
     pub alternatives: Vec<State>,
     /// The maximum a posteriori fit ([`SolveOptions::posterior`]), or why there is none.
     pub posterior: Option<Result<PosteriorFit, String>>,
+}
+
+/// Which estimate [`Solution::fit`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Estimate {
+    /// The least-squares fit ([`Solution::state`]).
+    #[serde(rename = "least squares")]
+    LeastSquares,
+    /// The maximum a posteriori fit ([`Solution::posterior`]).
+    #[serde(rename = "maximum a posteriori")]
+    MaximumAPosteriori,
+}
+
+impl Estimate {
+    /// "least squares" or "maximum a posteriori".
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimate::LeastSquares => "least squares",
+            Estimate::MaximumAPosteriori => "maximum a posteriori",
+        }
+    }
+}
+
+/// The answer of a solve, borrowed from its [`Solution`]: the maximum a posteriori fit where
+/// one was asked for ([`SolveOptions::posterior`]) and made, else the least-squares fit.
+#[derive(Clone, Copy, Debug)]
+pub struct Fit<'a> {
+    /// Which one it is.
+    pub estimate: Estimate,
+    /// Its unknowns.
+    pub state: &'a State,
+    /// The fitted model.
+    pub model: &'a TreeModel,
+    /// Per frame (frame 1 first, zeros), the relative joint angles.
+    pub angles: &'a [Vec<f64>],
+    /// What the data determine (posterior standard deviations for the MAP fit).
+    pub identifiability: &'a Identifiability,
+    /// Data cost `½ Σ r²`.
+    pub cost: f64,
+    /// RMS nail position (mm) and rotation (rad) error.
+    pub rms: (f64, f64),
+    /// The MAP fit's details, for [`Estimate::MaximumAPosteriori`].
+    pub posterior: Option<&'a PosteriorFit>,
+}
+
+impl Solution {
+    /// The answer: the maximum a posteriori fit when it was made, else the least-squares
+    /// fit (the other one stays beside it in the solution).
+    pub fn fit(&self) -> Fit<'_> {
+        match &self.posterior {
+            Some(Ok(p)) => Fit {
+                estimate: Estimate::MaximumAPosteriori,
+                state: &p.state,
+                model: &p.model,
+                angles: &p.angles,
+                identifiability: &p.identifiability,
+                cost: p.cost,
+                rms: p.rms,
+                posterior: Some(p),
+            },
+            _ => Fit {
+                estimate: Estimate::LeastSquares,
+                state: &self.state,
+                model: &self.model,
+                angles: &self.angles,
+                identifiability: &self.identifiability,
+                cost: self.cost,
+                rms: self.rms,
+                posterior: None,
+            },
+        }
+    }
+
+    /// Why the maximum a posteriori fit asked for was not made; `None` when it was, or was
+    /// not asked for.
+    pub fn posterior_unavailable(&self) -> Option<&str> {
+        match &self.posterior {
+            Some(Err(why)) => Some(why),
+            _ => None,
+        }
+    }
 }
 
 /// The maximum a posteriori fit under the variability prior ([`SolveOptions::posterior`]).

@@ -217,12 +217,13 @@ impl Default for SolveOptions {
 }
 
 impl SolveOptions {
-    /// Checks the numbers.
+    /// Checks the numbers and every rule between options (those of [`LmOptions::validate`]
+    /// too); the messages name the fields.
     pub fn validate(&self) -> Result<(), Error> {
         self.lm.validate()?;
         if let Some(n) = self.pose_noise.filter(|n| !(n.is_finite() && *n > 0.0)) {
             return Err(Error::InvalidOptions(format!(
-                "pose noise must be a positive number of mm, got {n}"
+                "pose noise must be a positive number of mm (pose_noise), got {n}"
             )));
         }
         if let Some(v) = &self.posterior {
@@ -233,13 +234,19 @@ impl SolveOptions {
         }
         if !(self.prior_sigma.is_finite() && self.prior_sigma > 0.0) {
             return Err(Error::InvalidOptions(format!(
-                "the shaped prior's sigma must be a positive number of mm, got {}",
+                "the shaped prior's sigma must be a positive number of mm (prior_sigma), got {}",
+                self.prior_sigma
+            )));
+        }
+        if self.prior_shape.is_none() && self.prior_sigma != default_prior_sigma() {
+            return Err(Error::InvalidOptions(format!(
+                "prior_sigma {} is the variability prior's: it has no use with plain_prior (the plain pull)",
                 self.prior_sigma
             )));
         }
         if !(self.rot_scale > 0.0 && self.rot_scale.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "rotation scale must be positive, got {}",
+                "rotation scale must be positive (rot_scale), got {}",
                 self.rot_scale
             )));
         }
@@ -250,29 +257,29 @@ impl SolveOptions {
                 .any(|w| !(*w >= 0.0 && w.is_finite()))
         {
             return Err(Error::InvalidOptions(
-                "the prior schedule needs at least one finite, non-negative weight".into(),
+                "the prior schedule needs at least one finite, non-negative weight (prior_schedule)".into(),
             ));
         }
         if !(self.restart_sigma >= 0.0 && self.accept_rms >= 0.0) {
             return Err(Error::InvalidOptions(
-                "restart sigma and acceptance RMS must be non-negative".into(),
+                "restart_sigma and accept_rms must be non-negative".into(),
             ));
         }
         if !(self.range_weight >= 0.0 && self.range_weight.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "joint-range weight must be finite and non-negative, got {}",
+                "joint-range weight must be finite and non-negative (range_weight), got {}",
                 self.range_weight
             )));
         }
         if !(self.range_slack >= 0.0 && self.range_slack.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "joint-range slack must be finite and non-negative (rad), got {}",
+                "joint-range slack must be finite and non-negative (range_slack, rad), got {}",
                 self.range_slack
             )));
         }
         if !(self.prior_tolerance >= 0.0 && self.prior_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
-                "prior-run tolerance must be in [0, 1), got {}",
+                "prior-run tolerance must be in [0, 1) (prior_tolerance), got {}",
                 self.prior_tolerance
             )));
         }
@@ -280,7 +287,7 @@ impl SolveOptions {
             || (self.axis_hops > 0 && self.hop_sizes.is_empty())
         {
             return Err(Error::InvalidOptions(
-                "axis hop sizes must be finite and positive, at least one when hopping".into(),
+                "axis hop sizes must be finite and positive, at least one when hopping (hop_sizes, axis_hops)".into(),
             ));
         }
         if let Some(x) = self
@@ -289,18 +296,18 @@ impl SolveOptions {
             .find(|x| !(**x > 0.0 && x.is_finite()))
         {
             return Err(Error::InvalidOptions(format!(
-                "restart scales must be finite and positive, got {x}"
+                "restart_scales must be finite and positive, got {x}"
             )));
         }
         if !(0.0..1.0).contains(&self.prior_plateau_reduction) {
             return Err(Error::InvalidOptions(format!(
-                "the prior runs' plateau reduction must be in [0, 1), got {}",
+                "the prior runs' plateau reduction must be in [0, 1) (prior_plateau_reduction), got {}",
                 self.prior_plateau_reduction
             )));
         }
         if !(self.rank_tolerance > 0.0 && self.rank_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
-                "rank tolerance must be in (0, 1), got {}",
+                "rank_tolerance must be in (0, 1), got {}",
                 self.rank_tolerance
             )));
         }
