@@ -13,6 +13,7 @@
 
 mod archive;
 mod engine;
+mod hybrid;
 mod mechanism;
 mod operators;
 mod options;
@@ -21,6 +22,10 @@ mod state;
 
 pub use archive::{Archive, ArchivedSolution};
 pub use engine::{run, GaObserver, GaOutcome, GaTermination};
+pub use hybrid::{
+    solve_hybrid, ArchivedHybridSolution, HybridInit, HybridObserver, HybridOptions, HybridOutcome,
+    HybridProblem, HybridSolution, OnGeneration, SetupError, SetupStage,
+};
 pub use mechanism::{lm_seed, MechanismGa, RandomBox};
 pub use options::{FitnessMode, GaOptions, Variant};
 pub use state::{GaState, GenerationStats, Individual, CHECKPOINT_SCHEMA};
