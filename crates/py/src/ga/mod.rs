@@ -1,9 +1,9 @@
 //! The hybrid genetic algorithm (`handsynth_synth::ga`) as :func:`solve_ga`.
 //!
 //! The set-up of a GA run from a task and a starting point (topology, design equations,
-//! reference model, prior, seeded individuals) follows `handsynth solve -S ga`
-//! (crates/cli/src/cmd/solve_ga.rs); it lives in the binary, so it is repeated here until
-//! handsynth-synth offers it as one function (see the crate docs).
+//! reference model, prior, seeded individuals) and its defaults are the library's
+//! (`handsynth_synth::ga::solve_hybrid`, `HybridOptions::default()`), shared with
+//! `handsynth solve -S ga`.
 //!
 //! # Threads, the GIL and Ctrl-C
 //! The run happens on a worker thread inside its own rayon pool (`threads`), with the GIL
@@ -20,7 +20,9 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use handsynth_synth::ga::{FitnessMode, GaOptions, GaTermination, GenerationStats, Variant};
+use handsynth_synth::ga::{
+    FitnessMode, GaOptions, GaTermination, GenerationStats, HybridInit, HybridOptions, Variant,
+};
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -30,7 +32,7 @@ use crate::error::{Error, Result};
 use crate::task::PyTask;
 
 pub use results::{PyGaResult, PyGaSolution};
-use run::{init_from, run_ga, Init, Setup};
+use run::{init_from, run_ga};
 
 /// How often the waiting thread checks for Ctrl-C.
 const SIGNAL_POLL: Duration = Duration::from_millis(20);
@@ -61,26 +63,13 @@ const TERMINATION: Choices<GaTermination> = Choices {
     ],
 };
 
-/// The defaults of :func:`solve_ga` that differ from `GaOptions::default()` (Table B.1's
-/// pure GA): those of `handsynth solve -S ga`, a small hybrid population.
-fn hybrid_defaults() -> GaOptions {
-    GaOptions {
-        population: 20,
-        local_search: true,
-        local_iterations: 60,
-        checkpoint_every_generations: 5,
-        checkpoint_every: Some(Duration::from_secs_f64(DEFAULT_CHECKPOINT_SECONDS)),
-        ..GaOptions::default()
-    }
+/// The default of ``checkpoint_seconds`` (that of `HybridOptions::default()`), s.
+fn default_checkpoint_seconds() -> Option<f64> {
+    HybridOptions::default()
+        .ga
+        .checkpoint_every
+        .map(|t| t.as_secs_f64())
 }
-
-/// Defaults of the set-up around the engine (those of `handsynth solve -S ga`).
-const DEFAULT_PRIOR: f64 = 1.0;
-const DEFAULT_SEED_FRACTION: f64 = 0.5;
-const DEFAULT_SEED_SIGMA: f64 = 0.02;
-const DEFAULT_SOLUTIONS: usize = 5;
-const DEFAULT_ROT_SCALE: f64 = 50.0;
-const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
 
 /// The engine options as the keyword arguments of :func:`solve_ga` name them.
 fn engine_options<'py>(py: Python<'py>, o: &GaOptions) -> PyResult<Bound<'py, PyDict>> {
@@ -113,18 +102,19 @@ fn engine_options<'py>(py: Python<'py>, o: &GaOptions) -> PyResult<Bound<'py, Py
 /// The defaults of :func:`solve_ga`'s keyword arguments as a dict.
 #[pyfunction]
 pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let d = engine_options(py, &hybrid_defaults())?;
+    let h = HybridOptions::default();
+    let d = engine_options(py, &h.ga)?;
     d.set_item("init", "random")?;
     d.set_item("threads", None::<usize>)?;
-    d.set_item("prior", DEFAULT_PRIOR)?;
-    d.set_item("seed_fraction", DEFAULT_SEED_FRACTION)?;
-    d.set_item("seed_sigma", DEFAULT_SEED_SIGMA)?;
-    d.set_item("rot_scale", DEFAULT_ROT_SCALE)?;
-    d.set_item("checkpoint", None::<PathBuf>)?;
-    d.set_item("resume", false)?;
+    d.set_item("prior", h.prior)?;
+    d.set_item("seed_fraction", h.seed_fraction)?;
+    d.set_item("seed_sigma", h.seed_sigma)?;
+    d.set_item("rot_scale", h.rot_scale)?;
+    d.set_item("checkpoint", h.checkpoint)?;
+    d.set_item("resume", h.resume)?;
     d.set_item("overwrite", false)?;
-    d.set_item("lm_seed", true)?;
-    d.set_item("solutions", DEFAULT_SOLUTIONS)?;
+    d.set_item("lm_seed", h.lm_seed)?;
+    d.set_item("solutions", h.solutions)?;
     Ok(d)
 }
 
@@ -256,7 +246,7 @@ fn seconds(what: &str, s: Option<f64>) -> Result<Option<Duration>> {
     fitness = None, target_fitness = None, stop_at_target = None, local_search = None,
     local_iterations = None, prior = None, seed_fraction = None, seed_sigma = None,
     rot_scale = None, distinct_tolerance = None, checkpoint = None, checkpoint_every = None,
-    checkpoint_seconds = Some(DEFAULT_CHECKPOINT_SECONDS), resume = false, overwrite = false,
+    checkpoint_seconds = default_checkpoint_seconds(), resume = false, overwrite = false,
     solutions = None, lm_seed = true, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
@@ -295,70 +285,54 @@ pub fn solve_ga(
     lm_seed: bool,
     progress: Option<Py<PyAny>>,
 ) -> Result<PyGaResult> {
-    let d = hybrid_defaults();
-    let opts = GaOptions {
-        population: population.unwrap_or(d.population),
-        generations: generations.unwrap_or(d.generations),
-        elite_fraction: elite_fraction.unwrap_or(d.elite_fraction),
-        crossover_rate: crossover_rate.unwrap_or(d.crossover_rate),
-        mutation_rate: mutation_rate.unwrap_or(d.mutation_rate),
-        mutation_sigma: mutation_sigma.unwrap_or(d.mutation_sigma),
-        fitness: fitness.map_or(Ok(d.fitness), |s| FITNESS.parse(s))?,
-        target_fitness: target_fitness.unwrap_or(d.target_fitness),
-        stop_at_target: stop_at_target.unwrap_or(d.stop_at_target),
-        local_search: local_search.unwrap_or(d.local_search),
-        local_iterations: local_iterations.unwrap_or(d.local_iterations),
-        variant: variant.map_or(Ok(d.variant), |s| VARIANT.parse(s))?,
-        islands: islands.unwrap_or(d.islands),
-        migration_rate: migration_rate.unwrap_or(d.migration_rate),
-        time_limit: seconds("time_limit", time_limit)?,
-        seed: seed.unwrap_or(d.seed),
-        checkpoint_every_generations: checkpoint_every.unwrap_or(d.checkpoint_every_generations),
-        checkpoint_every: seconds("checkpoint_seconds", checkpoint_seconds)?,
-        archive_tolerance: distinct_tolerance.unwrap_or(d.archive_tolerance),
-    };
-    opts.validate()?;
-    let setup = Setup {
-        init: match init {
-            None => Init::Random,
-            Some(i) => init_from(i)?,
+    let h = HybridOptions::default();
+    let d = &h.ga;
+    let opts = HybridOptions {
+        ga: GaOptions {
+            population: population.unwrap_or(d.population),
+            generations: generations.unwrap_or(d.generations),
+            elite_fraction: elite_fraction.unwrap_or(d.elite_fraction),
+            crossover_rate: crossover_rate.unwrap_or(d.crossover_rate),
+            mutation_rate: mutation_rate.unwrap_or(d.mutation_rate),
+            mutation_sigma: mutation_sigma.unwrap_or(d.mutation_sigma),
+            fitness: fitness.map_or(Ok(d.fitness), |s| FITNESS.parse(s))?,
+            target_fitness: target_fitness.unwrap_or(d.target_fitness),
+            stop_at_target: stop_at_target.unwrap_or(d.stop_at_target),
+            local_search: local_search.unwrap_or(d.local_search),
+            local_iterations: local_iterations.unwrap_or(d.local_iterations),
+            variant: variant.map_or(Ok(d.variant), |s| VARIANT.parse(s))?,
+            islands: islands.unwrap_or(d.islands),
+            migration_rate: migration_rate.unwrap_or(d.migration_rate),
+            time_limit: seconds("time_limit", time_limit)?,
+            seed: seed.unwrap_or(d.seed),
+            checkpoint_every_generations: checkpoint_every
+                .unwrap_or(d.checkpoint_every_generations),
+            checkpoint_every: seconds("checkpoint_seconds", checkpoint_seconds)?,
+            archive_tolerance: distinct_tolerance.unwrap_or(d.archive_tolerance),
         },
-        prior: prior.unwrap_or(DEFAULT_PRIOR),
-        seed_fraction: seed_fraction.unwrap_or(DEFAULT_SEED_FRACTION),
-        seed_sigma: seed_sigma.unwrap_or(DEFAULT_SEED_SIGMA),
-        rot_scale: rot_scale.unwrap_or(DEFAULT_ROT_SCALE),
-        solutions: solutions.unwrap_or(DEFAULT_SOLUTIONS),
-        threads: threads.unwrap_or(0),
+        prior: prior.unwrap_or(h.prior),
+        seed_fraction: seed_fraction.unwrap_or(h.seed_fraction),
+        seed_sigma: seed_sigma.unwrap_or(h.seed_sigma),
+        rot_scale: rot_scale.unwrap_or(h.rot_scale),
+        solutions: solutions.unwrap_or(h.solutions),
+        lm_seed,
         checkpoint,
         resume,
-        lm_seed,
+        threads: threads.unwrap_or(h.threads),
     };
-    for (v, what) in [(setup.prior, "prior"), (setup.seed_sigma, "seed_sigma")] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(Error::value(format!(
-                "{what}: expected a finite non-negative number, got {v}"
-            )));
-        }
-    }
-    if !(0.0..=1.0).contains(&setup.seed_fraction) {
-        return Err(Error::value(format!(
-            "seed_fraction: expected a number in [0, 1], got {}",
-            setup.seed_fraction
-        )));
-    }
-    if !(setup.rot_scale.is_finite() && setup.rot_scale > 0.0) {
-        return Err(Error::value(format!(
-            "rot_scale: expected a positive number of mm per rad, got {}",
-            setup.rot_scale
-        )));
-    }
-    if setup.resume && setup.checkpoint.is_none() {
+    if opts.resume && opts.checkpoint.is_none() {
+        // Named as the keyword (HybridOptions::validate refuses it too).
         return Err(Error::value(
             "resume: needs checkpoint= (the file to resume from)",
         ));
     }
-    if let Some(ck) = setup.checkpoint.as_deref() {
-        if !setup.resume && !overwrite && std::fs::symlink_metadata(ck).is_ok() {
+    opts.validate()?;
+    let init = match init {
+        None => HybridInit::Random,
+        Some(i) => init_from(i)?,
+    };
+    if let Some(ck) = opts.checkpoint.as_deref() {
+        if !opts.resume && !overwrite && std::fs::symlink_metadata(ck).is_ok() {
             return Err(Error::value(format!(
                 "checkpoint: {} already exists; resume=True continues that run, overwrite=True \
                  starts a new one and replaces it",
@@ -396,7 +370,7 @@ pub fn solve_ga(
                         }
                     })
                 };
-                let out = run_ga(task, &setup, &opts, &stop, observer);
+                let out = run_ga(task, &init, &opts, &stop, observer);
                 (out, err)
             });
             // Runs on the calling (main) thread: Ctrl-C is only seen here.
