@@ -11,7 +11,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 declare -A allowed=(
     [handsynth-dualquat]=""
     [handsynth-kinematics]="handsynth-dualquat"
-    [handsynth-vision]="handsynth-dualquat"
+    [handsynth-vision]="handsynth-dualquat handsynth-kinematics"
     [handsynth-synth]="handsynth-dualquat handsynth-kinematics"
     [handsynth-viewer]="handsynth-dualquat handsynth-kinematics"
     [handsynth-py]="handsynth-dualquat handsynth-kinematics handsynth-synth handsynth-vision"

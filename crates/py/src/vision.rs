@@ -6,13 +6,13 @@
 
 use std::path::PathBuf;
 
-use handsynth_kinematics::{PoseFrame, Task, TASK_SCHEMA};
+use handsynth_kinematics::Task;
 use handsynth_vision::marker::{DetectorOptions, MarkerMode};
 use handsynth_vision::pnp::PoseMethod;
 use handsynth_vision::select::{select_frames, SelectOptions};
 use handsynth_vision::sequence::ImageSequence;
 use handsynth_vision::track::{
-    Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+    task_from_frames, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
 };
 use handsynth_vision::Camera;
 use pyo3::prelude::*;
@@ -22,18 +22,6 @@ use crate::arrays;
 use crate::choice::Choices;
 use crate::error::{Error, Result};
 use crate::task::PyTask;
-
-/// Finger names, in the task's branch order (the kinematic model's).
-const FINGER: Choices<Finger> = Choices {
-    arg: "finger",
-    table: &[
-        ("index", Finger::Index),
-        ("middle", Finger::Middle),
-        ("third", Finger::Third),
-        ("fourth", Finger::Fourth),
-        ("thumb", Finger::Thumb),
-    ],
-};
 
 /// Observation quality (output only).
 const QUALITY: Choices<Quality> = Choices {
@@ -63,11 +51,6 @@ const METHOD: Choices<PoseMethod> = Choices {
         ("oi", PoseMethod::OrthogonalIteration),
     ],
 };
-
-fn usable(f: &FrameObservation, finger: Finger, keep_flagged: bool) -> bool {
-    f.finger(finger)
-        .is_some_and(|m| keep_flagged || m.quality == Quality::Good)
-}
 
 /// The result of :func:`track`.
 #[pyclass(name = "Tracking", module = "handsynth", frozen)]
@@ -110,7 +93,7 @@ impl PyTracking {
                 let d = PyDict::new(py);
                 d.set_item("frame", f.index)?;
                 d.set_item("name", self.names.get(f.index).cloned().unwrap_or_default())?;
-                d.set_item("finger", FINGER.name(m.finger))?;
+                d.set_item("finger", m.finger.name())?;
                 d.set_item("quality", QUALITY.name(m.quality))?;
                 let c: Vec<f64> = m.corners_px.iter().flat_map(|p| [p.x, p.y]).collect();
                 d.set_item("corners_px", arrays::to_py(py, c, &[4, 2])?)?;
@@ -276,29 +259,7 @@ pub fn track(
         ),
         None => (0..frames.len()).collect(),
     };
-    let poses = FINGER
-        .table
-        .iter()
-        .map(|(_, f)| {
-            keep.iter()
-                .map(|&i| {
-                    frames[i]
-                        .finger(*f)
-                        .filter(|_| usable(&frames[i], *f, keep_flagged))
-                        .map(|m| m.camera_from_marker)
-                })
-                .collect()
-        })
-        .collect();
-    let task = Task {
-        schema: TASK_SCHEMA.to_string(),
-        branches: FINGER.table.iter().map(|(n, _)| n.to_string()).collect(),
-        pose_frame: PoseFrame::Camera,
-        frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
-        poses,
-        covariances: Vec::new(),
-        truth: None,
-    };
+    let task = task_from_frames(&frames, &names, &keep, keep_flagged, &cam, marker_size);
     Ok(PyTracking {
         task,
         frames,

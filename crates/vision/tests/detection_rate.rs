@@ -11,7 +11,7 @@ use handsynth_dualquat::pose_distance;
 use handsynth_vision::pnp::{solve_square_px, PoseMethod};
 use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
 use handsynth_vision::testing::{flea2_camera, hand_scene, SCENE_MARKER_MM};
-use handsynth_vision::track::{Finger, TrackOptions, Tracker};
+use handsynth_vision::track::{TrackOptions, Tracker, LAYOUT_ORDER};
 use nalgebra::Point2;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -58,7 +58,7 @@ fn at_least_99_percent_found_with_the_right_identity() {
             };
             let img = render(&cam, &specs, &o);
             let obs = tracker.process(&img).expect("frame");
-            for (k, finger) in Finger::ALL.iter().enumerate() {
+            for (k, finger) in LAYOUT_ORDER.iter().enumerate() {
                 total += 1;
                 let tilt = specs[k]
                     .camera_from_marker

@@ -6,7 +6,7 @@
 use handsynth_dualquat::DualQuat;
 use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
 use handsynth_vision::testing::{flea2_camera, hand_scene, SCENE_MARKER_MM};
-use handsynth_vision::track::{Finger, TrackOptions, Tracker};
+use handsynth_vision::track::{TrackOptions, Tracker, LAYOUT_ORDER};
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 /// `hand_scene` moved as one rigid body: turned about the optical axis through the palm by
@@ -72,8 +72,7 @@ fn no_identity_swaps_under_large_motion() {
                     .min_by(|&a, &b| (truth[a] - c).norm().total_cmp(&(truth[b] - c).norm()))
                     .unwrap_or(0);
                 assert_eq!(
-                    m.finger,
-                    Finger::ALL[nearest],
+                    m.finger, LAYOUT_ORDER[nearest],
                     "seed {seed} frame {frame}: identity swapped"
                 );
                 assert!(

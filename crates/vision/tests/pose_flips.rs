@@ -8,7 +8,7 @@ use handsynth_dualquat::{pose_distance, DualQuat};
 use handsynth_vision::pnp::{solve_square_px, PoseMethod};
 use handsynth_vision::render::{render, MarkerSpec, RenderOptions};
 use handsynth_vision::testing::flea2_camera;
-use handsynth_vision::track::{Finger, TrackOptions, Tracker};
+use handsynth_vision::track::{TrackOptions, Tracker, LAYOUT_ORDER};
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -81,7 +81,10 @@ fn tracked_poses_settle_on_the_true_planar_minimum() {
             };
             let obs = tracker.process(&render(&cam, &specs, &o)).expect("frame");
             for m in &obs.markers {
-                let k = Finger::ALL.iter().position(|f| *f == m.finger).unwrap_or(0);
+                let k = LAYOUT_ORDER
+                    .iter()
+                    .position(|f| *f == m.finger)
+                    .unwrap_or(0);
                 // Against the pose drawn (the image's truth): a flip is the other minimum,
                 // ~2x the tilt away; noise alone moves the pose a few degrees.
                 let (ang, _) = pose_distance(&m.camera_from_marker, &specs[k].camera_from_marker);

@@ -5,11 +5,10 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::ValueEnum;
 use handsynth_kinematics::io::{thesis, write_task_json};
-use handsynth_kinematics::{PoseFrame, Task, TASK_SCHEMA};
 use handsynth_vision::select::{select_frames, SelectOptions};
 use handsynth_vision::sequence::ImageSequence;
 use handsynth_vision::track::{
-    Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+    task_from_frames, Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
 };
 use serde::Serialize;
 
@@ -92,15 +91,6 @@ pub struct Args {
     #[arg(long, default_value_t = 1.0, value_name = "PX", value_parser = parse_max_reprojection)]
     pub max_reprojection: f64,
 }
-
-/// Branch order of the task (the kinematic model's).
-const BRANCHES: [(Finger, &str); 5] = [
-    (Finger::Index, "index"),
-    (Finger::Middle, "middle"),
-    (Finger::Third, "third"),
-    (Finger::Fourth, "fourth"),
-    (Finger::Thumb, "thumb"),
-];
 
 #[derive(Serialize)]
 struct ObsJson {
@@ -191,34 +181,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.format == Format::Thesis {
         // The thesis format cannot mark a missing pose: frames with every finger usable only.
         keep.retain(|&i| {
-            BRANCHES
+            Finger::ALL
                 .iter()
-                .all(|(f, _)| usable(&frames[i], *f, a.keep_flagged))
+                .all(|f| usable(&frames[i], *f, a.keep_flagged))
         });
     }
     let total = frames.len();
-    let poses: Vec<Vec<Option<handsynth_dualquat::DualQuat>>> = BRANCHES
-        .iter()
-        .map(|(f, _)| {
-            keep.iter()
-                .map(|&i| {
-                    frames[i]
-                        .finger(*f)
-                        .filter(|_| usable(&frames[i], *f, a.keep_flagged))
-                        .map(|m| m.camera_from_marker)
-                })
-                .collect()
-        })
-        .collect();
-    let task = Task {
-        schema: TASK_SCHEMA.to_string(),
-        branches: BRANCHES.iter().map(|(_, n)| n.to_string()).collect(),
-        pose_frame: PoseFrame::Camera,
-        frame_names: keep.iter().map(|&i| names[i].clone()).collect(),
-        poses,
-        covariances: Vec::new(),
-        truth: None,
-    };
+    let task = task_from_frames(
+        &frames,
+        &names,
+        &keep,
+        a.keep_flagged,
+        &camera,
+        a.marker_size,
+    );
     let observed: usize = task.poses.iter().flatten().filter(|p| p.is_some()).count();
     // An empty task is a failed run, not a result: say why instead of writing it.
     if keep.is_empty() && a.select.is_some() {

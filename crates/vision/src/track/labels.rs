@@ -5,7 +5,7 @@ use std::path::Path;
 
 use nalgebra::{Point2, Vector2};
 
-use super::Finger;
+use super::{Finger, LAYOUT_ORDER};
 use crate::error::{Error, Result};
 
 /// Fingers' approximate positions (px) in the first frame, read from a labelling file:
@@ -55,7 +55,7 @@ impl FingerLabels {
     pub fn entries(&self) -> Vec<(Finger, Point2<f64>)> {
         [self.thumb, self.index, self.middle, self.third, self.fourth]
             .into_iter()
-            .zip(Finger::ALL)
+            .zip(LAYOUT_ORDER)
             .filter_map(|(p, f)| p.map(|p| (f, Point2::new(p[0], p[1]))))
             .collect()
     }
@@ -125,7 +125,7 @@ pub fn label_by_layout(centres: &[Point2<f64>; 5]) -> std::result::Result<[Finge
     };
     let mut out = [Finger::Thumb; 5];
     for (k, &i) in arc.iter().enumerate() {
-        out[i] = Finger::ALL[k];
+        out[i] = LAYOUT_ORDER[k];
     }
     Ok(out)
 }

@@ -27,6 +27,7 @@ pub mod descriptor;
 mod labels;
 mod matching;
 mod state;
+mod task;
 mod tracker;
 
 use handsynth_dualquat::DualQuat;
@@ -36,36 +37,22 @@ use crate::marker::DetectorOptions;
 use crate::pnp::PoseMethod;
 
 pub use labels::{label_by_layout, FingerLabels, LAYOUT_MIN_END_RATIO, LAYOUT_MIN_GAP_RATIO};
+pub use task::{pooled_corner_sigma, task_from_frames, MIN_CORNER_SIGMA_PX};
 pub use tracker::Tracker;
 
-/// The five fingers, in the thesis's order (thumb, index, middle, third, fourth).
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Finger {
-    /// Thumb.
-    Thumb,
-    /// Index finger.
-    Index,
-    /// Middle finger.
-    Middle,
-    /// Third (ring) finger.
-    Third,
-    /// Fourth (little) finger.
-    Fourth,
-}
+/// The five fingers: the kinematic model's own type (its `ALL` is the task's branch order,
+/// index to thumb), so a tracked finger is the model's branch without a name table between.
+pub use handsynth_kinematics::hand::Finger;
 
-impl Finger {
-    /// All five, in order.
-    pub const ALL: [Finger; 5] = [
-        Finger::Thumb,
-        Finger::Index,
-        Finger::Middle,
-        Finger::Third,
-        Finger::Fourth,
-    ];
-}
+/// The nails' order across the back of a hand in an image, from the thumb to the little
+/// finger: the order [`label_by_layout`] assigns along the arc of the five markers.
+pub const LAYOUT_ORDER: [Finger; 5] = [
+    Finger::Thumb,
+    Finger::Index,
+    Finger::Middle,
+    Finger::Third,
+    Finger::Fourth,
+];
 
 /// How trustworthy an observation is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

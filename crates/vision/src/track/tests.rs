@@ -12,7 +12,7 @@ fn layout_labels_a_right_and_a_left_hand() {
         Point2::new(400.0, 190.0),
         Point2::new(480.0, 250.0),
     ];
-    assert_eq!(label_by_layout(&right), Ok(Finger::ALL));
+    assert_eq!(label_by_layout(&right), Ok(LAYOUT_ORDER));
     // Mirrored and shuffled.
     let left = [right[3], right[0], right[4], right[1], right[2]].map(|p| Point2::new(-p.x, p.y));
     assert_eq!(
@@ -52,7 +52,7 @@ fn layout_labels_survive_any_image_rotation_and_curled_fingers() {
             // Shuffled so that input order says nothing.
             let order = [2, 4, 0, 3, 1];
             let shuffled = order.map(|i| turned[i]);
-            let want = order.map(|i| Finger::ALL[i]);
+            let want = order.map(|i| LAYOUT_ORDER[i]);
             assert_eq!(label_by_layout(&shuffled), Ok(want), "turned {a:.2} rad");
         }
     }
@@ -122,7 +122,10 @@ fn tracks_identities_and_poses_through_a_sequence() {
         let obs = tr.process(&img).expect("frame");
         assert_eq!(obs.markers.len(), 5, "frame {f}");
         for m in &obs.markers {
-            let truth = &specs[Finger::ALL.iter().position(|x| *x == m.finger).unwrap_or(0)];
+            let truth = &specs[LAYOUT_ORDER
+                .iter()
+                .position(|x| *x == m.finger)
+                .unwrap_or(0)];
             let (ang, dist) =
                 handsynth_dualquat::pose_distance(&m.camera_from_marker, &truth.camera_from_marker);
             // Corner 0 stays corner 0: the pose matches the truth, not a 90-degree turn of it.
