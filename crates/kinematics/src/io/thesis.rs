@@ -118,28 +118,9 @@ pub fn write_thesis_dir(dir: &Path, task: &Task) -> Result<Vec<PathBuf>, Error> 
         Ok(())
     };
     if let Some(t) = &task.truth {
-        let r = t.model.dof();
-        let mut s = String::new();
-        for j in 0..r {
-            let v: Vec<String> = t.angles.iter().map(|a| fmt_num(a[j])).collect();
-            s.push_str(&format!("{{{}}}\n", v.join(", ")));
+        for (name, text) in truth_files(t) {
+            put(name, text)?;
         }
-        put(ANGLES_FILE, s)?;
-        let mut s = String::new();
-        for l in axes_at(&t.model, &t.angles[0]) {
-            let d = l.direction();
-            let m = l.moment();
-            s.push_str(&format!(
-                "{{{{{}, {}, {}}}, {{{}, {}, {}}}}}\n",
-                fmt_num(d.x),
-                fmt_num(d.y),
-                fmt_num(d.z),
-                fmt_num(m.x),
-                fmt_num(m.y),
-                fmt_num(m.z)
-            ));
-        }
-        put(AXES_FILE, s)?;
     }
     for ((f, b), poses) in fingers.iter().zip(&task.branches).zip(&task.poses) {
         let mut s = String::new();
@@ -155,6 +136,68 @@ pub fn write_thesis_dir(dir: &Path, task: &Task) -> Result<Vec<PathBuf>, Error> 
         put(f.fk_file_name(), s)?;
     }
     Ok(written)
+}
+
+/// The texts of `anglesTest.txt` (one line per joint, one angle per frame) and `axes.txt`
+/// (the axes at the first frame) of a truth.
+fn truth_files(t: &Truth) -> [(&'static str, String); 2] {
+    let r = t.model.dof();
+    let mut s = String::new();
+    for j in 0..r {
+        let v: Vec<String> = t.angles.iter().map(|a| fmt_num(a[j])).collect();
+        s.push_str(&format!("{{{}}}\n", v.join(", ")));
+    }
+    let angles = s;
+    let mut s = String::new();
+    for l in axes_at(&t.model, &t.angles[0]) {
+        let d = l.direction();
+        let m = l.moment();
+        s.push_str(&format!(
+            "{{{{{}, {}, {}}}, {{{}, {}, {}}}}}\n",
+            fmt_num(d.x),
+            fmt_num(d.y),
+            fmt_num(d.z),
+            fmt_num(m.x),
+            fmt_num(m.y),
+            fmt_num(m.z)
+        ));
+    }
+    [(ANGLES_FILE, angles), (AXES_FILE, s)]
+}
+
+/// Writes a fitted task (its `truth` holds the fitted model and angles) as a solve's thesis
+/// files: always `anglesTest.txt` and `axes.txt`, and the `<finger>FK.txt` files of the
+/// measured poses too when every pose is observed (the format cannot mark a missing one).
+/// Returns the files written and, when the finger files were left out, the first unobserved
+/// pose as `(branch, frame)`, so that the caller can say so.
+pub fn write_thesis_fit(
+    dir: &Path,
+    task: &Task,
+) -> Result<(Vec<PathBuf>, Option<(String, usize)>), Error> {
+    let missing = task
+        .branches
+        .iter()
+        .zip(&task.poses)
+        .find_map(|(b, poses)| {
+            poses
+                .iter()
+                .position(Option::is_none)
+                .map(|k| (b.clone(), k))
+        });
+    let Some(m) = missing else {
+        return Ok((write_thesis_dir(dir, task)?, None));
+    };
+    task.validate(&dir.display().to_string())?;
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let mut written = Vec::new();
+    if let Some(t) = &task.truth {
+        for (name, text) in truth_files(t) {
+            let p = dir.join(name);
+            std::fs::write(&p, text).map_err(|e| io_err(&p, e))?;
+            written.push(p);
+        }
+    }
+    Ok((written, Some(m)))
 }
 
 /// Reads a thesis folder (see the module docs).
@@ -428,6 +471,30 @@ mod tests {
                 (&jb.name, jb.lower, jb.upper)
             );
         }
+    }
+
+    #[test]
+    fn a_fit_with_unobserved_poses_writes_its_angles_and_axes_but_no_finger_file() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let full = task(false, 6);
+        let (written, missing) = write_thesis_fit(dir.path(), &full).expect("complete fit");
+        assert_eq!(missing, None);
+        assert_eq!(written.len(), 2 + full.branches.len());
+        let mut gappy = full.clone();
+        gappy.poses[1][3] = None;
+        let d2 = dir.path().join("gappy");
+        let (written, missing) = write_thesis_fit(&d2, &gappy).expect("fit with a gap");
+        assert_eq!(missing, Some((gappy.branches[1].clone(), 3)));
+        let names: Vec<_> = written
+            .iter()
+            .map(|p| p.file_name().expect("name").to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, [ANGLES_FILE, AXES_FILE]);
+        assert_eq!(
+            std::fs::read_to_string(d2.join(ANGLES_FILE)).expect("angles"),
+            std::fs::read_to_string(dir.path().join(ANGLES_FILE)).expect("angles")
+        );
+        assert!(write_thesis_dir(&dir.path().join("refused"), &gappy).is_err());
     }
 
     #[test]
