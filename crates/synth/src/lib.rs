@@ -46,7 +46,7 @@ pub use lm::{
 pub use problem::{Axis, Prior, Problem, State};
 pub use solve::{
     check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, OptionKey,
-    PosteriorFit, Solution, SolveOptions, Stage, OPTION_KEYS,
+    PosteriorFit, Progress, Solution, SolveOptions, Stage, OPTION_KEYS,
 };
 
 /// Shared by the unit tests.

@@ -216,19 +216,19 @@ impl LmOptions {
         }
         if !(self.initial_lambda > 0.0 && self.initial_lambda.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "initial damping must be positive (initial_lambda), got {}",
+                "initial damping must be positive, got {} (initial_lambda)",
                 self.initial_lambda
             )));
         }
         if !(0.0..1.0).contains(&self.plateau_reduction) {
             return Err(Error::InvalidOptions(format!(
-                "the plateau reduction must be in [0, 1) (plateau_reduction), got {}",
+                "the plateau reduction must be in [0, 1), got {} (plateau_reduction)",
                 self.plateau_reduction
             )));
         }
         if !(self.lambda_decrease > 0.0 && self.lambda_decrease < 1.0) {
             return Err(Error::InvalidOptions(format!(
-                "the damping decrease factor must be in (0, 1) (lambda_decrease), got {}",
+                "the damping decrease factor must be in (0, 1), got {} (lambda_decrease)",
                 self.lambda_decrease
             )));
         }

@@ -306,7 +306,7 @@ impl SolveOptions {
         };
         if plain && var.is_some() && !posterior {
             return Err(Error::InvalidOptions(
-                "variability shapes the prior runs (off with plain_prior) and the posterior's prior: give posterior too, or leave out plain_prior".into(),
+                "variability with plain_prior shapes only the prior of posterior=true: give posterior=true too, or leave out plain_prior".into(),
             ));
         }
         let var = var.unwrap_or_default();
@@ -397,7 +397,7 @@ mod tests {
         let e = err(json!({"jacobian": "exact"}));
         assert!(e.contains("jacobian") && e.contains("fd"), "{e}");
         let e = err(json!({"plain_prior": true, "variability": [0.1, 0.03, 1.0]}));
-        assert!(e.contains("give posterior too"), "{e}");
+        assert!(e.contains("give posterior=true too"), "{e}");
         let e = err(json!({"posterior": true, "variability": [0.1, 0.03]}));
         assert!(e.contains("expected 3"), "{e}");
         // The cross-field rule is validate()'s, whatever sets the fields.

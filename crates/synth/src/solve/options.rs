@@ -223,7 +223,7 @@ impl SolveOptions {
         self.lm.validate()?;
         if let Some(n) = self.pose_noise.filter(|n| !(n.is_finite() && *n > 0.0)) {
             return Err(Error::InvalidOptions(format!(
-                "pose noise must be a positive number of mm (pose_noise), got {n}"
+                "pose noise must be a positive number of mm, got {n} (pose_noise)"
             )));
         }
         if let Some(v) = &self.posterior {
@@ -234,7 +234,7 @@ impl SolveOptions {
         }
         if !(self.prior_sigma.is_finite() && self.prior_sigma > 0.0) {
             return Err(Error::InvalidOptions(format!(
-                "the shaped prior's sigma must be a positive number of mm (prior_sigma), got {}",
+                "the shaped prior's sigma must be a positive number of mm, got {} (prior_sigma)",
                 self.prior_sigma
             )));
         }
@@ -246,7 +246,7 @@ impl SolveOptions {
         }
         if !(self.rot_scale > 0.0 && self.rot_scale.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "rotation scale must be positive (rot_scale), got {}",
+                "rotation scale must be positive, got {} (rot_scale)",
                 self.rot_scale
             )));
         }
@@ -267,19 +267,19 @@ impl SolveOptions {
         }
         if !(self.range_weight >= 0.0 && self.range_weight.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "joint-range weight must be finite and non-negative (range_weight), got {}",
+                "joint-range weight must be finite and non-negative, got {} (range_weight)",
                 self.range_weight
             )));
         }
         if !(self.range_slack >= 0.0 && self.range_slack.is_finite()) {
             return Err(Error::InvalidOptions(format!(
-                "joint-range slack must be finite and non-negative (range_slack, rad), got {}",
+                "joint-range slack must be finite and non-negative, got {} (range_slack, rad)",
                 self.range_slack
             )));
         }
         if !(self.prior_tolerance >= 0.0 && self.prior_tolerance < 1.0) {
             return Err(Error::InvalidOptions(format!(
-                "prior-run tolerance must be in [0, 1) (prior_tolerance), got {}",
+                "prior-run tolerance must be in [0, 1), got {} (prior_tolerance)",
                 self.prior_tolerance
             )));
         }
@@ -296,12 +296,12 @@ impl SolveOptions {
             .find(|x| !(**x > 0.0 && x.is_finite()))
         {
             return Err(Error::InvalidOptions(format!(
-                "restart_scales must be finite and positive, got {x}"
+                "restart scales must be finite and positive, got {x} (restart_scales)"
             )));
         }
         if !(0.0..1.0).contains(&self.prior_plateau_reduction) {
             return Err(Error::InvalidOptions(format!(
-                "the prior runs' plateau reduction must be in [0, 1) (prior_plateau_reduction), got {}",
+                "the prior runs' plateau reduction must be in [0, 1), got {} (prior_plateau_reduction)",
                 self.prior_plateau_reduction
             )));
         }
