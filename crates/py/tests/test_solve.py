@@ -140,8 +140,17 @@ def test_options_are_checked(synthetic):
     hand = hs.nominal_hand()
     with pytest.raises(hs.HandsynthError, match="tolerance must be in"):
         hs.solve(task, hand, tolerance=2.0)
-    with pytest.raises(hs.HandsynthError, match='jacobian: expected "analytic" or "fd"'):
+    with pytest.raises(hs.HandsynthError, match="jacobian: unknown variant `exact`, expected `analytic` or `fd`"):
         hs.solve(task, hand, jacobian="exact")
+    # Every rule between options is the library's (SolveOptions::validate), checked before
+    # the solve starts.
+    with pytest.raises(hs.HandsynthError, match="only available with the dense solver"):
+        hs.solve(task, hand, jacobian="fd")
+    # The native function takes the options as they are: an unknown one is named.
+    with pytest.raises(hs.HandsynthError, match='unknown option "tolerence"'):
+        hs._native.solve(task, hand, tolerence=1e-3)
+    with pytest.raises(hs.HandsynthError, match="max_iterations: invalid type"):
+        hs.solve(task, hand, max_iterations="ten")
     with pytest.raises(hs.HandsynthError, match="prior schedule"):
         hs.solve(task, hand, prior_schedule=[])
     with pytest.raises(hs.HandsynthError, match=r"plateau reduction must be in \[0, 1\)"):
@@ -203,11 +212,11 @@ def test_range_and_inner_options_are_checked(synthetic):
     for name, bad in [("range_weight", -1.0), ("range_weight", float("nan")), ("range_slack", -0.1)]:
         # The library's own message (SolveOptions::validate), e.g. "joint-range weight must
         # be finite and non-negative, got -1".
-        with pytest.raises(ValueError, match="must be finite and non-negative"):
+        with pytest.raises(ValueError, match=f"must be (finite and non-negative, got .*{name}|a finite number)"):
             hs.solve(task, hand, **{name: bad})
     with pytest.raises(hs.HandsynthError, match="the iteration limit must be at least 1"):
         hs.solve(task, hand, max_iterations=0, inner_iterations=0)
-    with pytest.raises(OverflowError):
+    with pytest.raises(hs.HandsynthError, match="inner_iterations: invalid value"):
         hs.solve(task, hand, inner_iterations=-1)
 
 
@@ -234,7 +243,7 @@ def test_posterior_fit_and_its_options(synthetic):
     assert q["fitted"] is False and "stopped" in q["reason"] and q["model"] is None
     given = hs.solve(task, hs.nominal_hand(), posterior=True, pose_noise=0.3, **short)
     assert given.posterior["noise_given"] and given.posterior["pose_noise"] == 0.3
-    with pytest.raises(ValueError, match="posterior=True"):
+    with pytest.raises(ValueError, match="give posterior=true too"):
         hs.solve(task, hs.nominal_hand(), plain_prior=True, variability=[0.1, 0.03, 1.0], **short)
     with pytest.raises(hs.HandsynthError, match="sigma"):
         hs.solve(task, hs.nominal_hand(), prior_sigma=0.0, **short)
@@ -242,3 +251,17 @@ def test_posterior_fit_and_its_options(synthetic):
         hs.solve(task, hs.nominal_hand(), posterior=True, variability=[0.1, 0.03], **short)
     with pytest.raises(ValueError, match="pose noise"):
         hs.solve(task, hs.nominal_hand(), pose_noise=-1.0, **short)
+
+
+def test_solve_keywords_are_the_library_options(synthetic):
+    """The keywords of solve() are the library's option names (OPTION_KEYS, whose defaults
+    solve_defaults() gives), so neither can gain or lose one alone; every linear solver the
+    docstring names is accepted."""
+    params = set(inspect.signature(hs.solve).parameters) - {"task", "model", "progress"}
+    assert params == set(hs.solve_defaults()), params ^ set(hs.solve_defaults())
+    _, _, task = synthetic
+    for linear in ("schur", "schur-qr", "dense"):
+        assert f'"{linear}"' in hs.solve.__doc__
+    sol = hs.solve(task, hs.nominal_hand(), linear="schur-qr", max_iterations=2,
+                   prior_schedule=[0.0], restart_scales=[], angle_starts=0, axis_hops=0)
+    assert np.isfinite(sol.cost)

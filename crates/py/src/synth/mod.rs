@@ -3,9 +3,10 @@
 mod dimensions;
 mod solution;
 
-use handsynth_synth::{self as hsy, JacobianMode, LinearSolver, SolveOptions, Termination};
+use handsynth_synth::{self as hsy, SolveOptions, Termination};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyString, PyTuple};
+use serde_json::{Map, Value};
 
 use crate::choice::Choices;
 use crate::error::{Error, Result};
@@ -15,25 +16,6 @@ use crate::watch::Watch;
 
 pub use dimensions::{dims, tree_dims, PyDims};
 pub use solution::{axis_errors_of, PySolution};
-
-/// ``jacobian=``.
-const JACOBIAN: Choices<JacobianMode> = Choices {
-    arg: "jacobian",
-    table: &[
-        ("analytic", JacobianMode::Analytic),
-        ("fd", JacobianMode::FiniteDifference),
-    ],
-};
-
-/// ``linear=``.
-const LINEAR: Choices<LinearSolver> = Choices {
-    arg: "linear",
-    table: &[
-        ("schur", LinearSolver::Schur),
-        ("schur-qr", LinearSolver::SchurQr),
-        ("dense", LinearSolver::Dense),
-    ],
-};
 
 /// The ``termination`` of a run (output only).
 pub const TERMINATION: Choices<Termination> = Choices {
@@ -50,51 +32,70 @@ pub const TERMINATION: Choices<Termination> = Choices {
 
 /// The library's default solve options as a dict (the keyword arguments of :func:`solve`).
 #[pyfunction]
-pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let o = SolveOptions::default();
-    let d = PyDict::new(py);
-    d.set_item("tolerance", o.lm.tolerance)?;
-    d.set_item("max_iterations", o.lm.max_iterations)?;
-    d.set_item("jacobian", JACOBIAN.name(o.lm.jacobian))?;
-    d.set_item("linear", LINEAR.name(o.lm.linear))?;
-    d.set_item("initial_lambda", o.lm.initial_lambda)?;
-    d.set_item("lambda_decrease", o.lm.lambda_decrease)?;
-    d.set_item("cost_floor", o.lm.cost_floor)?;
-    d.set_item("inner_iterations", o.lm.inner_iterations)?;
-    d.set_item("rot_scale", o.rot_scale)?;
-    d.set_item("prior_schedule", o.prior_schedule.clone())?;
-    d.set_item(
-        "stages",
-        o.stages
-            .iter()
-            .map(|s| s.branches.clone())
-            .collect::<Vec<_>>(),
-    )?;
-    d.set_item("restarts", o.restarts)?;
-    d.set_item("restart_scales", o.restart_scales.clone())?;
-    d.set_item("restart_sigma", o.restart_sigma)?;
-    d.set_item("accept_rms", o.accept_rms)?;
-    d.set_item("seed", o.seed)?;
-    d.set_item("rank_tolerance", o.rank_tolerance)?;
-    d.set_item("range_weight", o.range_weight)?;
-    d.set_item("range_slack", o.range_slack)?;
-    d.set_item("angle_starts", o.angle_starts)?;
-    d.set_item("axis_hops", o.axis_hops)?;
-    d.set_item("hop_sizes", o.hop_sizes.clone())?;
-    d.set_item("plateau_window", o.lm.plateau_window)?;
-    d.set_item("plateau_reduction", o.lm.plateau_reduction)?;
-    d.set_item("prior_plateau_window", o.prior_plateau_window)?;
-    d.set_item("prior_plateau_reduction", o.prior_plateau_reduction)?;
-    d.set_item("per_branch_starts", o.per_branch_starts)?;
-    d.set_item("nearest_exact", o.nearest_exact)?;
-    d.set_item("square_plain_pull", o.square_plain_pull)?;
-    d.set_item("plain_prior", o.prior_shape.is_none())?;
-    d.set_item("prior_sigma", o.prior_sigma)?;
-    d.set_item("posterior", o.posterior.is_some())?;
-    // None: the default variability (see solve's docs).
-    d.set_item("variability", None::<Vec<f64>>)?;
-    d.set_item("pose_noise", o.pose_noise)?;
-    Ok(d)
+pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    from_json(py, &Value::Object(SolveOptions::default_keys()))
+}
+
+/// A JSON value as a Python object (numbers as int or float, arrays as lists).
+fn from_json<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Number(n) => match (n.as_u64(), n.as_i64()) {
+            (Some(u), _) => u.into_pyobject(py)?.into_any(),
+            (None, Some(i)) => i.into_pyobject(py)?.into_any(),
+            _ => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any(),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| from_json(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, from_json(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// The keyword value `x` of option `name` as JSON (None, bool, int, float, str, lists and
+/// tuples of these).
+fn to_json(name: &str, x: &Bound<'_, PyAny>) -> Result<Value> {
+    if x.is_none() {
+        return Ok(Value::Null);
+    }
+    if x.is_instance_of::<PyBool>() {
+        return Ok(Value::Bool(x.extract::<bool>()?));
+    }
+    if x.is_instance_of::<PyInt>() {
+        return Ok(match x.extract::<i64>() {
+            Ok(i) => i.into(),
+            Err(_) => x.extract::<u64>()?.into(),
+        });
+    }
+    if x.is_instance_of::<PyString>() {
+        return Ok(Value::String(x.extract::<String>()?));
+    }
+    if x.is_instance_of::<PyList>() || x.is_instance_of::<PyTuple>() {
+        return x
+            .try_iter()?
+            .map(|e| to_json(name, &e?))
+            .collect::<Result<Vec<_>>>()
+            .map(Value::Array);
+    }
+    match x.extract::<f64>() {
+        Ok(f) => Ok(hsy::finite_number(name, f)?),
+        Err(_) => Err(Error::Value(format!(
+            "{name}: expected a number, a string, a bool, None or a list, got {}",
+            x.get_type().name()?
+        ))),
+    }
 }
 
 /// The dict passed to the progress callback.
@@ -134,8 +135,11 @@ fn progress_dict<'py>(
 ///     Iteration limit of each LM run.
 /// jacobian : {"analytic", "fd"}
 ///     Exact derivatives or forward differences (MINPACK ``lmdif``).
-/// linear : {"schur", "dense"}
-///     Eliminate the per-frame angles (Schur complement) or solve the whole system.
+/// linear : {"schur", "schur-qr", "dense"}
+///     Eliminate the per-frame angles (Schur complement, by normal equations or, with
+///     "schur-qr", by orthogonal factorisations: the condition of J, not JᵀJ, for the
+///     minimal number of frames) or solve the whole system ("dense"; the only one for
+///     ``jacobian="fd"``).
 /// initial_lambda : float
 ///     Initial LM damping, relative to the diagonal.
 /// lambda_decrease : float
@@ -150,6 +154,9 @@ fn progress_dict<'py>(
 ///     After every LM step, re-optimise each frame's angles with the axes held, by up to
 ///     this many damped Gauss-Newton iterations per frame (a nonlinear variable projection,
 ///     as Ceres's inner iterations); 0: off.
+/// geodesic : bool
+///     Geodesic acceleration of every LM step (a second-order correction; Schur solver
+///     only). Default False.
 /// rot_scale : float
 ///     ``ℓ``, mm per rad, weighing rotation against position errors.
 /// prior_schedule : sequence of float
@@ -217,7 +224,8 @@ fn progress_dict<'py>(
 ///     returned. Default False.
 /// prior_sigma : float
 ///     The pose noise (mm) the variability prior stands for at weight 1 of
-///     ``prior_schedule`` (at weight w: prior_sigma·√w); unused with ``plain_prior``.
+///     ``prior_schedule`` (at weight w: prior_sigma·√w); another value with
+///     ``plain_prior`` is an error (it would have no use).
 ///     Default 1.
 /// posterior : bool
 ///     After the fit, also the maximum a posteriori fit under a Gaussian prior of how hands
@@ -244,174 +252,31 @@ fn progress_dict<'py>(
 /// Solution
 ///     KeyboardInterrupt (Ctrl-C) during the solve stops it and returns the best result so
 ///     far, with ``stopped`` and ``interrupted`` set. The GIL is released while solving.
+// The options arrive as one dict and go to the library as they are
+// (`SolveOptions::from_keys`: unknown names and wrong types are errors naming them); the
+// text signature lists them for the typed wrapper in __init__.py (test_stubs.py keeps the
+// two equal, test_solve.py keeps them equal to `OPTION_KEYS`).
 #[pyfunction]
-#[pyo3(signature = (
-    task, model, *, tolerance = None, max_iterations = None, jacobian = None, linear = None,
-    initial_lambda = None, lambda_decrease = None, cost_floor = None, inner_iterations = None,
-    rot_scale = None,
-    prior_schedule = None, stages = None, restarts = None, restart_scales = None,
-    restart_sigma = None,
-    accept_rms = None, seed = None, rank_tolerance = None, range_weight = None,
-    range_slack = None, angle_starts = None, axis_hops = None, hop_sizes = None,
-    plateau_window = None, plateau_reduction = None, prior_plateau_window = None,
-    prior_plateau_reduction = None, per_branch_starts = None, nearest_exact = None,
-    square_plain_pull = None, plain_prior = None, prior_sigma = None, posterior = None, variability = None,
-    pose_noise = None, progress = None
-))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(
+    signature = (task, model, *, progress = None, **options),
+    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, progress=None)"
+)]
 pub fn solve(
     py: Python<'_>,
     task: &PyTask,
     model: &PyTreeModel,
-    tolerance: Option<f64>,
-    max_iterations: Option<usize>,
-    jacobian: Option<&str>,
-    linear: Option<&str>,
-    initial_lambda: Option<f64>,
-    lambda_decrease: Option<f64>,
-    cost_floor: Option<f64>,
-    inner_iterations: Option<usize>,
-    rot_scale: Option<f64>,
-    prior_schedule: Option<Vec<f64>>,
-    stages: Option<Vec<Vec<String>>>,
-    restarts: Option<usize>,
-    restart_scales: Option<Vec<f64>>,
-    restart_sigma: Option<f64>,
-    accept_rms: Option<f64>,
-    seed: Option<u64>,
-    rank_tolerance: Option<f64>,
-    range_weight: Option<f64>,
-    range_slack: Option<f64>,
-    angle_starts: Option<usize>,
-    axis_hops: Option<usize>,
-    hop_sizes: Option<Vec<f64>>,
-    plateau_window: Option<usize>,
-    plateau_reduction: Option<f64>,
-    prior_plateau_window: Option<usize>,
-    prior_plateau_reduction: Option<f64>,
-    per_branch_starts: Option<bool>,
-    nearest_exact: Option<bool>,
-    square_plain_pull: Option<bool>,
-    plain_prior: Option<bool>,
-    prior_sigma: Option<f64>,
-    posterior: Option<bool>,
-    variability: Option<Vec<f64>>,
-    pose_noise: Option<f64>,
     progress: Option<Py<PyAny>>,
+    options: Option<&Bound<'_, PyDict>>,
 ) -> Result<PySolution> {
-    let mut o = SolveOptions::default();
-    if let Some(v) = tolerance {
-        o.lm.tolerance = v;
+    let mut given = Map::new();
+    if let Some(d) = options {
+        for (k, v) in d.iter() {
+            let name: String = k.extract()?;
+            let x = to_json(&name, &v)?;
+            given.insert(name, x);
+        }
     }
-    if let Some(v) = max_iterations {
-        o.lm.max_iterations = v;
-    }
-    if let Some(v) = jacobian {
-        o.lm.jacobian = JACOBIAN.parse(v)?;
-    }
-    if let Some(v) = linear {
-        o.lm.linear = LINEAR.parse(v)?;
-    }
-    if let Some(v) = initial_lambda {
-        o.lm.initial_lambda = v;
-    }
-    if let Some(v) = lambda_decrease {
-        o.lm.lambda_decrease = v;
-    }
-    if let Some(v) = cost_floor {
-        o.lm.cost_floor = v;
-    }
-    if let Some(v) = inner_iterations {
-        o.lm.inner_iterations = v;
-    }
-    if let Some(v) = rot_scale {
-        o.rot_scale = v;
-    }
-    if let Some(v) = prior_schedule {
-        o.prior_schedule = v;
-    }
-    if let Some(v) = stages {
-        o.stages = v
-            .into_iter()
-            .map(|branches| hsy::Stage { branches })
-            .collect();
-    }
-    if let Some(v) = restarts {
-        o.restarts = v;
-    }
-    if let Some(v) = restart_scales {
-        o.restart_scales = v;
-    }
-    if let Some(v) = restart_sigma {
-        o.restart_sigma = v;
-    }
-    if let Some(v) = accept_rms {
-        o.accept_rms = v;
-    }
-    if let Some(v) = seed {
-        o.seed = v;
-    }
-    if let Some(v) = rank_tolerance {
-        o.rank_tolerance = v;
-    }
-    if let Some(v) = range_weight {
-        o.range_weight = v;
-    }
-    if let Some(v) = range_slack {
-        o.range_slack = v;
-    }
-    if let Some(v) = angle_starts {
-        o.angle_starts = v;
-    }
-    if let Some(v) = axis_hops {
-        o.axis_hops = v;
-    }
-    if let Some(v) = hop_sizes {
-        o.hop_sizes = v;
-    }
-    if let Some(v) = plateau_window {
-        o.lm.plateau_window = v;
-    }
-    if let Some(v) = plateau_reduction {
-        o.lm.plateau_reduction = v;
-    }
-    if let Some(v) = prior_plateau_window {
-        o.prior_plateau_window = v;
-    }
-    if let Some(v) = prior_plateau_reduction {
-        o.prior_plateau_reduction = v;
-    }
-    if let Some(v) = per_branch_starts {
-        o.per_branch_starts = v;
-    }
-    if let Some(v) = nearest_exact {
-        o.nearest_exact = v;
-    }
-    if let Some(v) = square_plain_pull {
-        o.square_plain_pull = v;
-    }
-    if let Some(v) = pose_noise {
-        o.pose_noise = Some(v);
-    }
-    let plain = plain_prior.unwrap_or(false);
-    let posterior = posterior.unwrap_or(false);
-    if plain && variability.is_some() && !posterior {
-        return Err(Error::Value(
-            "variability shapes the prior runs (off with plain_prior=True) and posterior=True's prior: pass posterior=True too, or leave out plain_prior".into(),
-        ));
-    }
-    let var = match variability {
-        None => hsy::prior::Variability::default(),
-        Some(v) => hsy::prior::Variability::from_values(&v)?,
-    };
-    o.prior_shape = (!plain).then_some(var);
-    if let Some(v) = prior_sigma {
-        o.prior_sigma = v;
-    }
-    if posterior {
-        o.posterior = Some(var);
-    }
-    o.validate()?;
+    let o = SolveOptions::from_keys(&given)?;
     let task = &task.0;
     let init = &model.0;
     let mut w = Watch::default();
