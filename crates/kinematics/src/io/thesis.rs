@@ -169,11 +169,8 @@ fn truth_files(t: &Truth) -> [(&'static str, String); 2] {
 /// files: always `anglesTest.txt` and `axes.txt`, and the `<finger>FK.txt` files of the
 /// measured poses too when every pose is observed (the format cannot mark a missing one).
 /// Returns the files written and, when the finger files were left out, the first unobserved
-/// pose as `(branch, frame)`, so that the caller can say so.
-pub fn write_thesis_fit(
-    dir: &Path,
-    task: &Task,
-) -> Result<(Vec<PathBuf>, Option<(String, usize)>), Error> {
+/// pose, so that the caller can say so.
+pub fn write_thesis_fit(dir: &Path, task: &Task) -> Result<ThesisFit, Error> {
     let missing = task
         .branches
         .iter()
@@ -185,7 +182,10 @@ pub fn write_thesis_fit(
                 .map(|k| (b.clone(), k))
         });
     let Some(m) = missing else {
-        return Ok((write_thesis_dir(dir, task)?, None));
+        return Ok(ThesisFit {
+            written: write_thesis_dir(dir, task)?,
+            unobserved: None,
+        });
     };
     task.validate(&dir.display().to_string())?;
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
@@ -197,7 +197,19 @@ pub fn write_thesis_fit(
             written.push(p);
         }
     }
-    Ok((written, Some(m)))
+    Ok(ThesisFit {
+        written,
+        unobserved: Some(m),
+    })
+}
+
+/// What [`write_thesis_fit`] wrote.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ThesisFit {
+    /// The files written.
+    pub written: Vec<PathBuf>,
+    /// The first unobserved pose, `(branch, frame)`, when the finger files were left out.
+    pub unobserved: Option<(String, usize)>,
 }
 
 /// Reads a thesis folder (see the module docs).
@@ -477,15 +489,16 @@ mod tests {
     fn a_fit_with_unobserved_poses_writes_its_angles_and_axes_but_no_finger_file() {
         let dir = tempfile::tempdir().expect("tempdir");
         let full = task(false, 6);
-        let (written, missing) = write_thesis_fit(dir.path(), &full).expect("complete fit");
-        assert_eq!(missing, None);
-        assert_eq!(written.len(), 2 + full.branches.len());
+        let fit = write_thesis_fit(dir.path(), &full).expect("complete fit");
+        assert_eq!(fit.unobserved, None);
+        assert_eq!(fit.written.len(), 2 + full.branches.len());
         let mut gappy = full.clone();
         gappy.poses[1][3] = None;
         let d2 = dir.path().join("gappy");
-        let (written, missing) = write_thesis_fit(&d2, &gappy).expect("fit with a gap");
-        assert_eq!(missing, Some((gappy.branches[1].clone(), 3)));
-        let names: Vec<_> = written
+        let fit = write_thesis_fit(&d2, &gappy).expect("fit with a gap");
+        assert_eq!(fit.unobserved, Some((gappy.branches[1].clone(), 3)));
+        let names: Vec<_> = fit
+            .written
             .iter()
             .map(|p| p.file_name().expect("name").to_string_lossy().into_owned())
             .collect();
