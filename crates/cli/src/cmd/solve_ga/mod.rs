@@ -17,14 +17,16 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use clap::Parser;
-use handsynth_kinematics::{io, nominal_hand, Task, TreeModel, Truth};
+use handsynth_kinematics::{io, nominal_hand};
+mod outputs;
+
+use outputs::write_outputs;
+pub use outputs::GaResult;
+
 use handsynth_synth::ga::{
-    lm_seed, run, FitnessMode, GaOptions, GaOutcome, GaState, MechanismGa, RandomBox, Variant,
+    FitnessMode, GaOptions, GaState, GenerationStats, HybridInit, HybridObserver, HybridOptions,
+    HybridProblem, SetupStage, Variant,
 };
-use handsynth_synth::init::initialise;
-use handsynth_synth::quality::axis_errors;
-use handsynth_synth::{check_frames, fitted_model, LmOptions, Prior, Problem};
-use serde::Serialize;
 
 /// `handsynth solve -S ga`: find exact solutions of the design equations by a hybrid GA.
 #[derive(Parser, Debug, Clone)]
@@ -310,38 +312,6 @@ pub fn selects_ga(args: &[String]) -> bool {
         || args.iter().any(|a| a == "-Sga" || a == "--solver=ga")
 }
 
-#[derive(Serialize)]
-struct SolutionReport {
-    rank: usize,
-    error: f64,
-    fitness: f64,
-    found_at_generation: u64,
-    hits: u64,
-    /// RMS over axes of the direction difference from the nominal hand, deg.
-    nominal_direction_rms_deg: f64,
-    /// RMS over axes of the position difference from the nominal hand near its joints, mm.
-    nominal_position_rms_mm: f64,
-    /// Max axis errors against the truth, when known.
-    truth_max_direction_rad: Option<f64>,
-    truth_max_position_mm: Option<f64>,
-}
-
-#[derive(Serialize)]
-struct Summary {
-    data: String,
-    frames: usize,
-    branches: Vec<String>,
-    termination: handsynth_synth::ga::GaTermination,
-    generations: u64,
-    seconds: f64,
-    best_error: f64,
-    best_fitness: f64,
-    target_fitness: f64,
-    distinct_solutions: usize,
-    options: GaOptions,
-    solutions: Vec<SolutionReport>,
-}
-
 /// Runs `handsynth solve -S ga` on the process's command line (`argv[1] == "solve"`).
 pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
     let a = match Args::try_parse_from(argv) {
@@ -361,28 +331,6 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The best solution of a GA run, in the data's frame at its first frame's configuration.
-pub struct GaResult {
-    /// Qualified joint names.
-    pub names: Vec<String>,
-    /// Fitted axes.
-    pub lines: Vec<handsynth_dualquat::Line>,
-    /// The fitted axes' anchor points (near the joints), mm.
-    pub points: Vec<nalgebra::Vector3<f64>>,
-    /// Design-equation error of the best individual.
-    pub best_error: f64,
-    /// Its inverse fitness.
-    pub best_fitness: f64,
-    /// Generations run.
-    pub generations: u64,
-    /// Search time, s.
-    pub seconds: f64,
-    /// Why it stopped.
-    pub termination: handsynth_synth::ga::GaTermination,
-    /// Distinct exact solutions found.
-    pub distinct_solutions: usize,
-}
-
 /// `handsynth solve -S ga` with parsed arguments: searches, writes every output into
 /// `a.out` and prints the summary. `handsynth demo --ga` calls it too.
 pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
@@ -396,50 +344,42 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     let original = io::read_task(&a.data)
         .with_context(|| format!("invalid task data in {}", a.data.display()))?;
     let task = super::select_fingers(original.clone(), &a.finger)?;
-    let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
-    let anatomical: Option<TreeModel> = match a.init.as_str() {
-        "random" => None,
-        "nominal" => Some(nominal_hand()),
-        p => Some(
+    let init = match a.init.as_str() {
+        "random" => HybridInit::Random,
+        "nominal" => HybridInit::Model(nominal_hand()),
+        p => HybridInit::Model(
             io::read_model(Path::new(p)).with_context(|| format!("invalid --init model {p}"))?,
         ),
     };
-    let topology = anatomical.clone().unwrap_or_else(nominal_hand);
     if let Some(c) = a.common {
-        if c != topology.common.len() {
-            bail!(
-                "-c {c}: the model has {} common joints",
-                topology.common.len()
-            );
+        let have = init
+            .model()
+            .map_or_else(|| nominal_hand().common.len(), |m| m.common.len());
+        if c != have {
+            bail!("-c {c}: the model has {have} common joints");
         }
     }
-    let topology = topology
-        .select_branches(&names)
-        .with_context(|| format!("the model lacks fingers of {}", a.data.display()))?;
-    let problem = Problem::new(&topology, &task, a.rot_scale).with_context(|| {
-        format!(
-            "cannot set up the design equations for {}",
-            a.data.display()
-        )
+    let ck = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| a.out.join("checkpoint.json"));
+    let opts = hybrid_options(a, ck.clone());
+    let hybrid = HybridProblem::new(&task, &init, &opts).map_err(|e| {
+        let data = a.data.display();
+        let what = match e.stage {
+            SetupStage::Topology => format!("the model lacks fingers of {data}"),
+            SetupStage::Equations => format!("cannot set up the design equations for {data}"),
+            SetupStage::Frames => format!("{data} has too few frames"),
+            SetupStage::Reference => format!("cannot place the reference model on {data}"),
+        };
+        anyhow::Error::new(e.source).context(what)
     })?;
-    check_frames(&problem).with_context(|| format!("{} has too few frames", a.data.display()))?;
-    // The nominal (or --init) model moved onto the data: the reference for the
-    // anthropomorphism score, the seeds and the prior.
-    let reference = initialise(anatomical.as_ref().unwrap_or(&topology), &task, a.rot_scale)
-        .with_context(|| format!("cannot place the reference model on {}", a.data.display()))?;
-    let prior = (anatomical.is_some() && a.prior > 0.0)
-        .then(|| Prior::new(reference.state.axes.clone(), a.prior));
     let stop = super::stop_flag();
-    let opts = ga_options(a);
     // The one check of GA options (the checkpoint's go through it too, on resume).
     opts.validate()
         .context("invalid GA options on the command line")?;
     // OUT and the checkpoint are checked before any search (the LM seed included).
     let out_dir = super::OutDir::prepare(&a.out)?;
-    let ck = a
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| a.out.join("checkpoint.json"));
     if !a.resume && ck.exists() && !a.overwrite {
         bail!(
             "{}: a checkpoint of an earlier run is there; --resume continues that run, \
@@ -453,71 +393,14 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         None
     };
     probe_checkpoint(&ck)?;
-    // Synthesis I's whole default strategy (prior path, basin hopping) from the anatomical
-    // model, with this run's seed: its fit joins the seeds, so the GA starts from the best
-    // that LM finds (a resumed run already has its population).
-    let mut exact = Vec::new();
-    if let (Some(init), false, false) = (anatomical.as_ref(), a.no_lm_seed, a.resume) {
-        eprintln!("seeding: Synthesis I's default LM strategy from the --init model");
-        match lm_seed(&task, init, a.seed, &stop) {
-            Ok(sol) => {
-                eprintln!(
-                    "seeding: LM fit at RMS {:.3e} mm in {:.1} s",
-                    sol.rms.0, sol.seconds
-                );
-                exact.push(sol.state);
-            }
-            Err(e) => eprintln!("warning: the LM seed failed ({e}); the GA starts without it"),
-        }
-    }
-    let mut ga = MechanismGa::new(
-        &problem,
-        prior.as_ref(),
-        LmOptions::default(),
-        RandomBox::around(&problem),
-    );
-    if anatomical.is_some() {
-        ga = ga
-            .with_seeds(vec![reference.state.clone()], 0.5, 0.02)
-            .with_exact_seeds(exact)
-            .with_prior_schedule(vec![a.prior, a.prior * 1e-2, 0.0]);
-    }
-    let threads = a.threads.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the thread pool")?;
     let start = Instant::now();
-    let mut progress = super::solve::PlainProgress::for_stderr();
-    let bar = if progress.plain() {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(opts.generations)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-    );
-    let outcome: GaOutcome = pool
-        .install(|| {
-            run(&ga, &opts, resume, Some(&ck), &stop, &mut |s| {
-                bar.set_position(s.generation);
-                progress.tick(|| {
-                    format!(
-                        "ga: generation {}/{}, best error {:.3e}, best fitness {:.3e}, {} distinct solution(s)",
-                        s.generation, opts.generations, s.best_error, s.best_fitness, s.archived
-                    )
-                });
-                bar.set_message(format!(
-                    "best fitness {:.3e}, {} distinct solution(s)",
-                    s.best_fitness, s.archived
-                ));
-                true
-            })
-        })
+    let mut observer = Observer::new(opts.ga.generations);
+    // Synthesis I's whole default strategy from the anatomical model seeds the GA (a failed
+    // seed is a warning); then the search, inside a pool of --threads.
+    let outcome = hybrid
+        .run(&opts, resume, &stop, &mut observer)
         .with_context(|| format!("the GA failed on {}", a.data.display()))?;
+    let bar = observer.bar;
     bar.finish_and_clear();
     // Every result goes into the staging folder, moved into place as a whole; the final
     // checkpoint, when it lives in OUT, goes with them.
@@ -534,18 +417,17 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         std::fs::copy(&ck, &dst)
             .with_context(|| format!("cannot copy {} to {}", ck.display(), dst.display()))?;
     }
-    let (result, mut text) = write_outputs(
-        &staged, &task, &original, &problem, &ga, &reference, &outcome, start,
-    )?;
+    let (result, mut text) = write_outputs(&staged, &task, &original, &hybrid, &outcome, start)?;
     let replaced = out_dir.commit()?;
     let _ = writeln!(text, "{}", super::solve::wrote_line(&a.out, replaced));
     super::write_output(None, &text)?;
     Ok(result)
 }
 
-/// The GA options of the command line.
-fn ga_options(a: &Args) -> GaOptions {
-    GaOptions {
+/// The hybrid GA's options of the command line (the checkpoint file `ck` resolved).
+fn hybrid_options(a: &Args, ck: PathBuf) -> HybridOptions {
+    let d = HybridOptions::default();
+    let ga = GaOptions {
         population: a.popsize,
         generations: a.generations,
         elite_fraction: a.elite,
@@ -572,7 +454,83 @@ fn ga_options(a: &Args) -> GaOptions {
         checkpoint_every_generations: a.checkpoint_every,
         checkpoint_every: Some(Duration::from_secs(60)),
         archive_tolerance: a.distinct_tol,
-        ..GaOptions::default()
+        ..d.ga
+    };
+    HybridOptions {
+        ga,
+        prior: a.prior,
+        rot_scale: a.rot_scale,
+        solutions: a.solutions,
+        lm_seed: !a.no_lm_seed,
+        checkpoint: Some(ck),
+        resume: a.resume,
+        threads: a.threads.unwrap_or(0),
+        ..d
+    }
+}
+
+/// The command line's view of a run: the LM seed's messages on stderr (a failed seed is a
+/// warning, the GA starts without it), and a progress bar on a terminal or a plain line
+/// every few seconds otherwise.
+struct Observer {
+    generations: u64,
+    bar: indicatif::ProgressBar,
+    progress: super::solve::PlainProgress,
+}
+
+impl Observer {
+    fn new(generations: u64) -> Self {
+        let progress = super::solve::PlainProgress::for_stderr();
+        let bar = if progress.plain() {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new(generations)
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} gen {pos}/{len} [{elapsed_precise}] {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+        );
+        Self {
+            generations,
+            bar,
+            progress,
+        }
+    }
+}
+
+impl HybridObserver for Observer {
+    fn lm_seed_started(&mut self) {
+        eprintln!("seeding: Synthesis I's default LM strategy from the --init model");
+    }
+
+    fn lm_seed_done(&mut self, sol: &handsynth_synth::Solution) {
+        eprintln!(
+            "seeding: LM fit at RMS {:.3e} mm in {:.1} s",
+            sol.rms.0, sol.seconds
+        );
+    }
+
+    fn lm_seed_failed(&mut self, e: &handsynth_synth::Error) -> bool {
+        eprintln!("warning: the LM seed failed ({e}); the GA starts without it");
+        true
+    }
+
+    fn generation(&mut self, s: &GenerationStats) -> bool {
+        self.bar.set_position(s.generation);
+        let generations = self.generations;
+        self.progress.tick(|| {
+            format!(
+                "ga: generation {}/{}, best error {:.3e}, best fitness {:.3e}, {} distinct solution(s)",
+                s.generation, generations, s.best_error, s.best_fitness, s.archived
+            )
+        });
+        self.bar.set_message(format!(
+            "best fitness {:.3e}, {} distinct solution(s)",
+            s.best_fitness, s.archived
+        ));
+        true
     }
 }
 
@@ -604,221 +562,6 @@ fn inside(path: &Path, dir: &Path) -> Option<PathBuf> {
     let parent = std::fs::canonicalize(path.parent()?).ok()?;
     let dir = std::fs::canonicalize(dir).ok()?;
     Some(parent.strip_prefix(&dir).ok()?.join(path.file_name()?))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn write_outputs(
-    a: &Args,
-    task: &Task,
-    original: &Task,
-    problem: &Problem,
-    ga: &MechanismGa<'_>,
-    reference: &handsynth_synth::Initial,
-    outcome: &GaOutcome,
-    start: Instant,
-) -> anyhow::Result<(GaResult, String)> {
-    let st = &outcome.state;
-    let best = ga.decode(&st.best.x);
-    let model = fitted_model(problem, &best, reference);
-    super::write_atomic(
-        &a.out.join("model.json"),
-        io::model_to_json(&model).as_bytes(),
-    )?;
-    match io::urdf::model_to_urdf(&model) {
-        Ok(u) => super::write_atomic(&a.out.join("model.urdf"), u.as_bytes())?,
-        Err(e) => eprintln!("warning: no model.urdf: {e}"),
-    }
-    let mut angles = vec![vec![0.0; problem.n_joints()]];
-    angles.extend(best.angles.iter().cloned());
-    let fitted = Task {
-        truth: Some(Truth {
-            model: model.clone(),
-            angles,
-        }),
-        ..task.clone()
-    };
-    io::thesis::write_thesis_dir(&a.out, &fitted)
-        .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
-    super::angles_out::write_fitted(&a.out, &fitted)?;
-    // Fitness history (thesis Fig. 5.1).
-    let mut csv =
-        String::from("generation,best_fitness,mean_fitness,best_error,archived,seconds\n");
-    for h in &st.history {
-        let _ = writeln!(
-            csv,
-            "{},{:e},{:e},{:e},{},{:.3}",
-            h.generation, h.best_fitness, h.mean_fitness, h.best_error, h.archived, h.elapsed_secs
-        );
-    }
-    super::write_atomic(&a.out.join("fitness.csv"), csv.as_bytes())?;
-    if let Err(e) = plot_fitness(&a.out.join("fitness.png"), st) {
-        eprintln!("warning: no fitness.png: {e}");
-    }
-    // Distinct solutions, best first.
-    let truth = super::truth_axes(a.truth.as_deref(), &task.branches, original.truth.as_ref())?;
-    let names = problem.model.qualified_joint_names();
-    let nominal_lines = reference.state.lines();
-    let nominal_points: Vec<_> = reference.state.axes.iter().map(|x| x.point).collect();
-    let mut sols: Vec<_> = st.archive.solutions.iter().collect();
-    sols.sort_by(|x, y| x.individual.error.total_cmp(&y.individual.error));
-    let sol_dir = a.out.join("solutions");
-    std::fs::create_dir_all(&sol_dir)
-        .with_context(|| format!("cannot create folder {}", sol_dir.display()))?;
-    let mut reports = Vec::new();
-    for (i, s) in sols.iter().enumerate() {
-        let stt = ga.decode(&s.individual.x);
-        let lines = stt.lines();
-        let points: Vec<_> = stt.axes.iter().map(|x| x.point).collect();
-        let e_nom = axis_errors(&names, &nominal_lines, &nominal_points, &lines);
-        let rms = |f: &dyn Fn(&handsynth_synth::quality::AxisError) -> f64| {
-            (e_nom.iter().map(|e| f(e).powi(2)).sum::<f64>() / e_nom.len().max(1) as f64).sqrt()
-        };
-        let te = truth
-            .as_ref()
-            .map(|t| axis_errors(&names, &lines, &points, t));
-        reports.push(SolutionReport {
-            rank: i + 1,
-            error: s.individual.error,
-            fitness: s.individual.inverse_fitness(),
-            found_at_generation: s.found_at,
-            hits: s.hits,
-            nominal_direction_rms_deg: rms(&|e| e.direction).to_degrees(),
-            nominal_position_rms_mm: rms(&|e| e.position),
-            truth_max_direction_rad: te
-                .as_ref()
-                .map(|e| e.iter().map(|x| x.direction).fold(0.0, f64::max)),
-            truth_max_position_mm: te
-                .as_ref()
-                .map(|e| e.iter().map(|x| x.position).fold(0.0, f64::max)),
-        });
-        if i < a.solutions {
-            let m = fitted_model(problem, &stt, reference);
-            let stem = sol_dir.join(format!("solution_{:02}", i + 1));
-            super::write_atomic(
-                &stem.with_extension("json"),
-                io::model_to_json(&m).as_bytes(),
-            )?;
-            if let Ok(u) = io::urdf::model_to_urdf(&m) {
-                super::write_atomic(&stem.with_extension("urdf"), u.as_bytes())?;
-            }
-            let mut q = vec![vec![0.0; problem.n_joints()]];
-            q.extend(stt.angles.iter().cloned());
-            let prefix = format!("solution_{:02}.", i + 1);
-            super::angles_out::write_angles(&sol_dir, &prefix, &m, &q, task)?;
-        }
-    }
-    let summary = Summary {
-        data: a.data.display().to_string(),
-        frames: task.n_frames(),
-        branches: task.branches.clone(),
-        termination: outcome.termination,
-        generations: st.generation,
-        seconds: st.elapsed_secs,
-        best_error: st.best.error,
-        best_fitness: st.best.inverse_fitness(),
-        target_fitness: st.options.target_fitness,
-        distinct_solutions: st.archive.len(),
-        options: st.options.clone(),
-        solutions: reports,
-    };
-    super::write_atomic(
-        &a.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{}: {} frames, fingers {}; {:?} after {} generations in {:.1} s (this call {:.1} s); best fitness {:.3e} (target {:.1e})",
-        a.data.display(),
-        task.n_frames(),
-        task.branches.join(","),
-        outcome.termination,
-        st.generation,
-        st.elapsed_secs,
-        start.elapsed().as_secs_f64(),
-        st.best.inverse_fitness(),
-        st.options.target_fitness
-    );
-    let _ = writeln!(s, "{} distinct exact solution(s)", st.archive.len());
-    for r in summary.solutions.iter().take(a.solutions.max(1)) {
-        let _ = write!(
-            s,
-            "  #{}: error {:.2e}; from the nominal hand {:.1} deg / {:.1} mm RMS",
-            r.rank, r.error, r.nominal_direction_rms_deg, r.nominal_position_rms_mm
-        );
-        if let (Some(d), Some(p)) = (r.truth_max_direction_rad, r.truth_max_position_mm) {
-            let _ = write!(s, "; from the truth max {d:.2e} rad / {p:.2e} mm");
-        }
-        let _ = writeln!(s);
-    }
-    Ok((
-        GaResult {
-            names,
-            lines: best.lines(),
-            points: best.axes.iter().map(|x| x.point).collect(),
-            best_error: st.best.error,
-            best_fitness: st.best.inverse_fitness(),
-            generations: st.generation,
-            seconds: st.elapsed_secs,
-            termination: outcome.termination,
-            distinct_solutions: st.archive.len(),
-        },
-        s,
-    ))
-}
-
-fn plot_fitness(path: &Path, st: &GaState) -> anyhow::Result<()> {
-    use plotters::prelude::*;
-    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let pts = |f: &dyn Fn(&handsynth_synth::ga::GenerationStats) -> f64| -> Vec<(f64, f64)> {
-        st.history
-            .iter()
-            .map(|h| (h.generation as f64, f(h).max(1e-300).log10().min(300.0)))
-            .collect()
-    };
-    let best = pts(&|h| h.best_fitness);
-    let mean = pts(&|h| h.mean_fitness);
-    let gmax = (st.generation as f64).max(1.0);
-    let all = best.iter().chain(&mean).map(|p| p.1);
-    let lo = all.clone().fold(f64::INFINITY, f64::min);
-    let hi = all.fold(f64::NEG_INFINITY, f64::max);
-    let (lo, hi) = if lo.is_finite() && hi > lo {
-        (lo, hi)
-    } else {
-        (-1.0, 13.0)
-    };
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Hybrid GA convergence", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..gmax, lo..hi.max(12.5))?;
-    chart
-        .configure_mesh()
-        .x_desc("generation")
-        .y_desc("log10 fitness")
-        .draw()?;
-    chart
-        .draw_series(LineSeries::new(best, &BLUE))?
-        .label("best")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    chart
-        .draw_series(LineSeries::new(mean, &RED))?
-        .label("mean")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    let target = st.options.target_fitness.log10();
-    chart.draw_series(LineSeries::new(
-        vec![(0.0, target), (gmax, target)],
-        BLACK.mix(0.4),
-    ))?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()?;
-    Ok(())
 }
 
 #[cfg(test)]
