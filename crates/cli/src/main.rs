@@ -74,7 +74,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     // `solve -S ga` has the GA's own options (thesis App. D.1.2): it is parsed separately
-    // (cmd/solve_ga.rs). A short name means the same under both solvers; the thesis's GA
+    // (cmd/solve_ga/). A short name means the same under both solvers; the thesis's GA
     // short names that the LM uses otherwise are long-only there.
     let argv: Vec<String> = std::env::args().collect();
     let result =
