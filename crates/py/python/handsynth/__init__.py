@@ -265,6 +265,7 @@ def solve(
     posterior: bool = _LM["posterior"],
     variability: Optional[Sequence[float]] = _LM["variability"],
     pose_noise: Optional[float] = _LM["pose_noise"],
+    max_seconds: Optional[float] = _LM["max_seconds"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -305,6 +306,7 @@ def solve(
         posterior=posterior,
         variability=None if variability is None else list(variability),
         pose_noise=pose_noise,
+        max_seconds=max_seconds,
         progress=progress,
     )
 

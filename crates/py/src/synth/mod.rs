@@ -242,6 +242,9 @@ fn progress_dict<'py>(
 ///     Pose noise of the data, mm per translation component (rotation: this / rot_scale),
 ///     for the predicted standard deviations and the posterior; default: estimated from the
 ///     residual (impossible at the minimal number of frames).
+/// max_seconds : float, optional
+///     Wall-clock limit of the whole solve, s: then it stops with the best result so far
+///     (``stopped`` set), as when ``progress`` returns True. Default: none.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -259,7 +262,7 @@ fn progress_dict<'py>(
 #[pyfunction]
 #[pyo3(
     signature = (task, model, *, progress = None, **options),
-    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, progress=None)"
+    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, max_seconds=None, progress=None)"
 )]
 pub fn solve(
     py: Python<'_>,

@@ -206,6 +206,11 @@ pub const OPTION_KEYS: &[OptionKey] = &[
         &["pose_noise"],
         "pose noise of the data, mm; null: estimated from the residual",
     ),
+    key(
+        "max_seconds",
+        &["max_seconds"],
+        "wall-clock limit of the solve, s (stops with the best so far); null: none",
+    ),
 ];
 
 /// A JSON number for `x`, or an error naming `name` when it is not finite (JSON has no NaN
@@ -426,5 +431,23 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn max_seconds_stops_the_solve_with_the_best_so_far() {
+        use rand::SeedableRng;
+        let hand = handsynth_kinematics::nominal_hand();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let (_, task) = crate::test_support::random_task(&hand, 30, &mut rng);
+        let o = SolveOptions::from_keys(&keys(json!({"max_seconds": 1e-6}))).expect("options");
+        let sol = crate::solve(&task, &hand, &o, &mut |_| crate::Control::Continue).expect("solve");
+        assert!(
+            sol.stopped && sol.attempts == 1,
+            "{} attempts",
+            sol.attempts
+        );
+        assert!(sol.cost.is_finite());
+        let e = SolveOptions::from_keys(&keys(json!({"max_seconds": 0.0}))).expect_err("0 s");
+        assert!(e.to_string().contains("max_seconds"), "{e}");
     }
 }

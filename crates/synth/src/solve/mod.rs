@@ -346,6 +346,11 @@ pub fn solve(
 ) -> Result<Solution, Error> {
     let start = Instant::now();
     opts.validate()?;
+    // The time limit stops the solve as its observer would.
+    let observer = &mut |p: &Progress| match opts.max_seconds {
+        Some(t) if start.elapsed().as_secs_f64() > t => Control::Stop,
+        _ => observer(p),
+    };
     let mut problem = Problem::new(init, task, opts.rot_scale)?;
     check_frames(&problem)?;
     if opts.range_weight > 0.0 {

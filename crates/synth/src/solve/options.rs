@@ -130,6 +130,11 @@ pub struct SolveOptions {
     /// residual, which the minimal number of frames does not allow.
     #[serde(default)]
     pub pose_noise: Option<f64>,
+    /// Wall-clock limit of the whole solve, s: past it the solve stops as when its observer
+    /// asks to (the best fit so far, [`Solution::stopped`](super::Solution::stopped) set).
+    /// `None`: none.
+    #[serde(default)]
+    pub max_seconds: Option<f64>,
 }
 
 fn default_true() -> bool {
@@ -212,6 +217,7 @@ impl Default for SolveOptions {
             square_plain_pull: true,
             posterior: None,
             pose_noise: None,
+            max_seconds: None,
         }
     }
 }
@@ -224,6 +230,11 @@ impl SolveOptions {
         if let Some(n) = self.pose_noise.filter(|n| !(n.is_finite() && *n > 0.0)) {
             return Err(Error::InvalidOptions(format!(
                 "pose noise must be a positive number of mm, got {n} (pose_noise)"
+            )));
+        }
+        if let Some(t) = self.max_seconds.filter(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(Error::InvalidOptions(format!(
+                "the time limit must be a positive number of seconds, got {t} (max_seconds)"
             )));
         }
         if let Some(v) = &self.posterior {

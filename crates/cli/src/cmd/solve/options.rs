@@ -108,6 +108,7 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
         ("lambda_decrease", a.lambda_decrease),
         ("pose_noise", a.pose_noise),
         ("prior_sigma", a.prior_sigma),
+        ("max_seconds", a.max_seconds),
     ] {
         if let Some(x) = x {
             num(&mut m, key, x)?;
