@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use handsynth_dualquat::{pose_distance, DualQuat, Line};
-use handsynth_kinematics::io::{self, thesis};
+use handsynth_kinematics::io;
 use handsynth_kinematics::{
     axes_at, fk_all, generate_angles, nominal_hand, random_subject, rng_for, GenOptions, PoseFrame,
     SubjectOptions, Task, TreeModel, Truth, TASK_SCHEMA,
@@ -881,8 +881,7 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
             }),
             ..task.clone()
         };
-        thesis::write_thesis_dir(d, &fitted)
-            .with_context(|| format!("cannot write the thesis files in {}", d.display()))?;
+        super::write_fit_thesis(d, &fitted)?;
         super::angles_out::write_fitted(d, &fitted)?;
         io::write_task_json(&d.join("tracked.json"), &task)?;
         // Where each true axis passes the hand: the anchors of the true model (the foot of

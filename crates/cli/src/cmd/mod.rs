@@ -76,6 +76,22 @@ pub fn check_output_file(path: &Path) -> anyhow::Result<()> {
     }
 }
 
+/// Writes a fit's thesis files into `dir` ([`handsynth_kinematics::io::thesis::write_thesis_fit`]):
+/// `anglesTest.txt` and `axes.txt` always, the measured poses' `<finger>FK.txt` only when the
+/// data has no gap, saying so on stderr when it has one.
+pub fn write_fit_thesis(dir: &Path, fitted: &handsynth_kinematics::Task) -> anyhow::Result<()> {
+    let fit = handsynth_kinematics::io::thesis::write_thesis_fit(dir, fitted)
+        .with_context(|| format!("cannot write the thesis files in {}", dir.display()))?;
+    if let Some((branch, frame)) = fit.unobserved {
+        eprintln!(
+            "note: no <finger>FK.txt written: the data has unobserved poses (first: {branch}, \
+             frame {frame}) and the thesis format cannot mark them; anglesTest.txt and axes.txt \
+             are written"
+        );
+    }
+    Ok(())
+}
+
 /// Writes `bytes` to `path` atomically: to a temporary file beside it, then renamed over it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp~");

@@ -4,7 +4,6 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::Context;
 use handsynth_dualquat::Line;
 use handsynth_kinematics::{io, Task, Truth};
 use handsynth_synth::prior::Variability;
@@ -171,8 +170,7 @@ pub(super) fn write_outputs(
         }),
         ..task.clone()
     };
-    io::thesis::write_thesis_dir(&a.out, &fitted)
-        .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    crate::cmd::write_fit_thesis(&a.out, &fitted)?;
     crate::cmd::angles_out::write_fitted(&a.out, &fitted)?;
     crate::cmd::write_atomic(&a.out.join("convergence.csv"), rec.log.as_bytes())?;
     let weights = run_weights(opts);

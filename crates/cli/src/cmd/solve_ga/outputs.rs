@@ -96,8 +96,7 @@ pub(super) fn write_outputs(
         }),
         ..task.clone()
     };
-    io::thesis::write_thesis_dir(&a.out, &fitted)
-        .with_context(|| format!("cannot write the thesis files in {}", a.out.display()))?;
+    cmd::write_fit_thesis(&a.out, &fitted)?;
     cmd::angles_out::write_fitted(&a.out, &fitted)?;
     // Fitness history (thesis Fig. 5.1).
     let mut csv =
