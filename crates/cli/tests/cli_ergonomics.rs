@@ -334,3 +334,17 @@ fn piped_runs_print_plain_progress_lines() {
         .last()
         .is_some_and(|l| l.starts_with("ga: generation 2/2, best error ")));
 }
+
+/// `--max-seconds` ends a solve at its time limit with the best so far written and exit 0;
+/// only Ctrl-C and SIGTERM are interruptions (exit 130).
+#[test]
+fn a_time_limited_solve_writes_its_best_and_exits_0() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let t = task(dir.path(), 50);
+    let out = dir.path().join("fit");
+    let o = run(&["solve", s(&t), "-o", s(&out), "--max-seconds", "0.2"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("time limit"), "{err}");
+    assert!(out.join("model.json").is_file());
+}

@@ -286,8 +286,8 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<f64>,
-    /// Wall-clock limit of the whole solve, s: then it stops as by Ctrl-C (best so far
-    /// written, exit status 130).
+    /// Wall-clock limit of the whole solve, s: then it stops with the best result so far
+    /// written and a note (exit status 0; 130 is kept for Ctrl-C and SIGTERM).
     #[arg(long, value_name = "S", hide_short_help = true)]
     pub max_seconds: Option<f64>,
     /// True model or task, to report axis errors against.

@@ -87,7 +87,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     report.push('\n');
     crate::cmd::write_output(None, &report)?;
     if sol.stopped {
-        return Err(crate::cmd::Interrupted { out }.into());
+        // Stopped either by Ctrl-C/SIGTERM (the process's stop flag) or by the solve's own
+        // time limit; only the first is an interruption.
+        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(crate::cmd::Interrupted { out }.into());
+        }
+        eprintln!(
+            "note: the solve stopped at its time limit (--max-seconds); the best result so far \
+             was written to {}",
+            out.display()
+        );
     }
     Ok(())
 }
