@@ -7,11 +7,11 @@
 use core::f64::consts::PI;
 
 use handsynth_dualquat::{DualQuat, Line};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{fk_all, Error, Task, TreeModel, Truth};
+use crate::{check_covariance, fk_all, Error, PoseCovariance, Task, TreeModel, Truth};
 
 /// The thesis's default number of poses (`gen_data -p`).
 pub const DEFAULT_POSES: usize = 501;
@@ -105,6 +105,11 @@ pub fn generate_task<R: Rng>(model: &TreeModel, opts: &GenOptions, rng: &mut R) 
 /// by a rotation vector with independent `N(0, sigma_rad²)` components and a translation with
 /// independent `N(0, sigma_mm²)` components (the noise model of the synthesis crate's
 /// predicted standard deviations, with `ℓ = sigma_mm / sigma_rad`). The truth is kept.
+///
+/// The error is the one [`Task::covariances`] describes: `measured = true * D` with
+/// `D = (R(w), v)` ("rotate by `R(w)`, then translate by `v`", both in the nail frame), so its
+/// covariance is [`diagonal_pose_covariance`]`(sigma_mm, sigma_rad)`. The covariances are not
+/// written here; [`set_pose_covariance`] does that.
 pub fn add_pose_noise<R: Rng>(
     task: &mut Task,
     sigma_mm: f64,
@@ -132,6 +137,70 @@ pub fn add_pose_noise<R: Rng>(
         let w = Vector3::from_fn(|_, _| nr.sample(rng));
         let t = Vector3::from_fn(|_, _| nt.sample(rng));
         *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+    }
+    Ok(())
+}
+
+/// The covariance of [`add_pose_noise`]'s pose error: `sigma_rad²` on the rotation vector
+/// `(wx, wy, wz)`, `sigma_mm²` on the translation `(vx, vy, vz)`, no correlations (order and
+/// units of [`PoseCovariance`]).
+pub fn diagonal_pose_covariance(sigma_mm: f64, sigma_rad: f64) -> PoseCovariance {
+    let mut c = [[0.0; 6]; 6];
+    for (i, row) in c.iter_mut().enumerate() {
+        row[i] = if i < 3 {
+            sigma_rad * sigma_rad
+        } else {
+            sigma_mm * sigma_mm
+        };
+    }
+    c
+}
+
+/// Gives every observed pose of `task` the covariance `c` (unobserved poses none), replacing
+/// any covariances it had, so that a solver can whiten the poses by the noise they carry.
+/// Refuses a `c` that [`check_covariance`] refuses.
+pub fn set_pose_covariance(task: &mut Task, c: &PoseCovariance) -> Result<(), Error> {
+    check_covariance(c).map_err(|message| Error::Data {
+        context: "pose covariance".into(),
+        message,
+    })?;
+    task.covariances = task
+        .poses
+        .iter()
+        .map(|b| b.iter().map(|p| p.map(|_| *c)).collect())
+        .collect();
+    Ok(())
+}
+
+/// Adds noise with the (possibly anisotropic, correlated) covariance `c` to every observed
+/// pose of `task` and records `c` as each one's covariance ([`set_pose_covariance`]).
+///
+/// For each pose the error `d = L z` is drawn, `L` the Cholesky factor of `c` and `z` six
+/// independent standard normals, and applied as [`Task::covariances`] defines it:
+/// `measured = true * D`, `D = (R(w), v)` with `d = (w, v)`. For a diagonal `c` this draws the
+/// same errors as [`add_pose_noise`] with the square roots of its diagonal (to rounding). The
+/// truth is kept.
+pub fn add_pose_noise_with_covariance<R: Rng>(
+    task: &mut Task,
+    c: &PoseCovariance,
+    rng: &mut R,
+) -> Result<(), Error> {
+    use rand_distr::StandardNormal;
+    set_pose_covariance(task, c)?;
+    let m = Matrix6::from_fn(|i, j| c[i][j]);
+    let l = ((m + m.transpose()) * 0.5)
+        .cholesky()
+        .ok_or_else(|| Error::Data {
+            context: "pose covariance".into(),
+            message: "covariance is not positive definite (no Cholesky factorisation)".into(),
+        })?
+        .l();
+    for p in task.poses.iter_mut().flatten().flatten() {
+        let z = Vector6::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
+        let d = l * z;
+        let w = Vector3::new(d[0], d[1], d[2]);
+        let v = Vector3::new(d[3], d[4], d[5]);
+        *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &v);
     }
     Ok(())
 }

@@ -9,6 +9,8 @@
 //! * [`hand::nominal_hand`]: the 26-DoF hand of thesis Tables 2.2-2.6 (readings documented
 //!   in [`hand`] and `docs/THESIS-MAP.md`).
 //! * [`gen`]: synthetic tasks as the thesis's `gen_data` (App. D.3) and personalised subjects.
+//! * [`outliers`]: gross pose errors (swapped fingers, flipped markers, random poses)
+//!   injected into a task, for testing robust solvers.
 //! * [`io`]: JSON (`handsynth.model/1`, `handsynth.task/1`), the thesis's text format
 //!   (App. D.2), URDF. Bad input is refused with the file, line and what was expected.
 //! * [`limits`]: file sizes, nesting depth and plausible ranges enforced on input
@@ -30,6 +32,7 @@ pub mod io;
 pub mod limits;
 mod model;
 mod numfmt;
+pub mod outliers;
 pub mod task;
 
 pub use anchors::{anchors, normal_feet, ANCHOR_PARALLEL_ANGLE};
@@ -40,11 +43,15 @@ pub use fk::{
     relative_poses,
 };
 pub use gen::{
-    add_pose_noise, generate_angles, generate_task, random_subject, rng_for, GenOptions,
-    SubjectOptions,
+    add_pose_noise, add_pose_noise_with_covariance, diagonal_pose_covariance, generate_angles,
+    generate_task, random_subject, rng_for, set_pose_covariance, GenOptions, SubjectOptions,
 };
 pub use hand::{nominal_hand, Finger};
 pub use model::{Branch, Joint, TreeModel};
+pub use outliers::{
+    inject_outliers, mirrored_pose, BranchChoice, InjectedOutlier, KindChoice, OutlierKind,
+    OutlierOptions, OutlierReport, OUTLIERS_SCHEMA,
+};
 pub use task::{
     check_covariance, PoseCovariance, PoseFrame, Task, Truth, COVARIANCE_SYMMETRY_TOLERANCE,
     TASK_SCHEMA,
