@@ -35,6 +35,7 @@ pub mod noise;
 pub mod prior;
 pub mod problem;
 pub mod quality;
+pub mod robust;
 mod solve;
 
 pub use error::Error;
@@ -45,8 +46,9 @@ pub use lm::{
 };
 pub use problem::{Axis, Prior, Problem, State};
 pub use solve::{
-    check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, OptionKey,
-    PosteriorFit, Progress, Solution, SolveOptions, Stage, OPTION_KEYS,
+    check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, OptionKey, Outlier,
+    PoseFrameChoice, PosteriorFit, Progress, RobustReport, Solution, SolveOptions, Stage,
+    OPTION_KEYS,
 };
 
 /// Shared by the unit tests.

@@ -133,6 +133,14 @@ pub struct Identifiability {
     pub residual_variance: f64,
     /// Whether `residual_variance` was given (the pose noise) rather than estimated.
     pub noise_given: bool,
+    /// The residual's estimate of `σ²` (`Σ r² / ν`, whether or not a noise was given; 0
+    /// where it cannot be estimated): what a given noise is checked against.
+    #[serde(default)]
+    pub estimated_variance: f64,
+    /// Its degrees of freedom `ν = tr((I − H)(I + U Uᵀ))` (the shared first pose's noise
+    /// included); 0 where there are none.
+    #[serde(default)]
+    pub residual_dof: f64,
     /// Per free axis.
     pub std_devs: Vec<AxisStd>,
 }
@@ -303,6 +311,8 @@ fn report(
             undetermined: Vec::new(),
             residual_variance,
             noise_given: given.is_some(),
+            estimated_variance: simple_estimate(),
+            residual_dof: rows.saturating_sub(nl + angle_unknowns) as f64,
             std_devs: Vec::new(),
         };
     }
@@ -316,6 +326,8 @@ fn report(
             undetermined: Vec::new(),
             residual_variance,
             noise_given: given.is_some(),
+            estimated_variance: simple_estimate(),
+            residual_dof: rows.saturating_sub(nl + angle_unknowns) as f64,
             std_devs: Vec::new(),
         };
     };
@@ -338,7 +350,8 @@ fn report(
     // Estimated only where there are more residuals than unknowns: a square system fits
     // the noise exactly (up to its rank deficiency, which says nothing of the noise).
     let over = rows > nl + angle_unknowns;
-    let residual_variance = given.unwrap_or(if over && dof > 0.5 { cost / dof } else { 0.0 });
+    let estimated_variance = if over && dof > 0.5 { cost / dof } else { 0.0 };
+    let residual_variance = given.unwrap_or(estimated_variance);
     let mut undetermined = Vec::new();
     let mut std_devs = Vec::new();
     for (c, &i) in free.iter().enumerate() {
@@ -385,6 +398,8 @@ fn report(
         undetermined,
         residual_variance,
         noise_given: given.is_some(),
+        estimated_variance,
+        residual_dof: if over { dof.max(0.0) } else { 0.0 },
         std_devs,
     }
 }

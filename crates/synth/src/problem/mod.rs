@@ -34,7 +34,7 @@
 //! `∂Q/∂Δθ_i = A_i (½ S_i e_i) B_i` and, as `e_i = cos(θ/2) + sin(θ/2) S_i` is linear in
 //! `S_i`, `∂Q/∂δ = A_i (sin(θ_i/2) ∂S_i/∂δ) B_i`; then `∂E = T_j⁻¹ ∂Q T_1`.
 
-use handsynth_dualquat::nalgebra::{DMatrix, Vector3};
+use handsynth_dualquat::nalgebra::{DMatrix, Matrix6, Vector3};
 use handsynth_dualquat::{exp_revolute, DualQuat, Line};
 use handsynth_kinematics::{Task, TreeModel};
 
@@ -141,6 +141,10 @@ pub struct Problem {
     /// The limits bound absolute angles `c + Δθ` whose frame-1 values `c` are unknown
     /// ([`Problem::set_relative_limits`]).
     pub(crate) limits_relative: bool,
+    /// Per branch and frame 2..m: the matrix every residual block (and its derivatives) is
+    /// multiplied by: the whitening by the pose's covariance times the square root of its
+    /// robust weight ([`crate::robust`]). Empty, or `None` for a block: the identity.
+    pub(crate) weights: Vec<Vec<Option<Matrix6<f64>>>>,
 }
 
 impl Problem {
@@ -197,6 +201,7 @@ impl Problem {
             ignore_roll: false,
             limits: None,
             limits_relative: false,
+            weights: Vec::new(),
         };
         p.set_free(vec![true; r]);
         Ok(p)
@@ -237,6 +242,7 @@ impl Problem {
             ignore_roll: false,
             limits: None,
             limits_relative: false,
+            weights: Vec::new(),
         };
         p.set_free(vec![false; r]);
         Ok(p)
@@ -430,8 +436,65 @@ impl Problem {
     }
 
     /// [`Problem::block`] at explicit axes and angles `th` of relative frame `f`; `jac`: the
-    /// angle derivatives, `axis_jac`: the axis derivatives too.
+    /// angle derivatives, `axis_jac`: the axis derivatives too. The block's weight
+    /// ([`Problem::set_weights`]) is applied.
     pub(crate) fn block_at(
+        &self,
+        axes: &[Axis],
+        th: &[f64],
+        f: usize,
+        k: usize,
+        jac: bool,
+        axis_jac: bool,
+    ) -> Option<Block> {
+        let mut b = self.unweighted_block_at(axes, th, f, k, jac, axis_jac)?;
+        if let Some(w) = self.weight(k, f) {
+            let mul = |x: &mut [f64; 6]| {
+                let y = w * handsynth_dualquat::nalgebra::Vector6::from_column_slice(x);
+                x.copy_from_slice(y.as_slice());
+            };
+            mul(&mut b.r);
+            b.jt.iter_mut().for_each(mul);
+            for c in &mut b.jl {
+                c.iter_mut().for_each(mul);
+            }
+        }
+        Some(b)
+    }
+
+    /// The weight of block `(k, f)`, `None` for the identity.
+    pub(crate) fn weight(&self, k: usize, f: usize) -> Option<&Matrix6<f64>> {
+        self.weights
+            .get(k)
+            .and_then(|b| b.get(f))
+            .and_then(Option::as_ref)
+    }
+
+    /// Sets the matrix each residual block is multiplied by, `weights[branch][f]` for relative
+    /// frame `f` (frame `f + 2`); empty: none.
+    ///
+    /// # Panics
+    /// When `weights` is not empty and not of the data's shape.
+    pub fn set_weights(&mut self, weights: Vec<Vec<Option<Matrix6<f64>>>>) {
+        if !weights.is_empty() {
+            assert_eq!(weights.len(), self.n_branches());
+            assert!(weights.iter().all(|b| b.len() == self.n_frames - 1));
+        }
+        self.weights = weights;
+    }
+
+    /// Leaves out the observations `(branch, relative frame)` of `dropped`: they no longer
+    /// enter the residual (outliers).
+    pub fn drop_observations(&mut self, dropped: &[(usize, usize)]) {
+        for &(k, f) in dropped {
+            if let Some(x) = self.tj_inv.get_mut(k).and_then(|b| b.get_mut(f)) {
+                *x = None;
+            }
+        }
+    }
+
+    /// The block without its weight: residuals in mm and `ℓ`-scaled rad.
+    pub(crate) fn unweighted_block_at(
         &self,
         axes: &[Axis],
         th: &[f64],
@@ -579,7 +642,7 @@ impl Problem {
     fn rms_of(&self, blocks: impl Iterator<Item = (usize, usize)>, st: &State) -> (f64, f64) {
         let (mut t, mut a, mut n) = (0.0, 0.0, 0usize);
         for (f, k) in blocks {
-            if let Some(b) = self.block(st, f, k, false) {
+            if let Some(b) = self.unweighted_block_at(&st.axes, &st.angles[f], f, k, false, false) {
                 t += b.r[3] * b.r[3] + b.r[4] * b.r[4] + b.r[5] * b.r[5];
                 a += (b.r[0] * b.r[0] + b.r[1] * b.r[1] + b.r[2] * b.r[2])
                     / (self.rot_scale * self.rot_scale);

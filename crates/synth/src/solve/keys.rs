@@ -211,6 +211,26 @@ pub const OPTION_KEYS: &[OptionKey] = &[
         &["max_seconds"],
         "wall-clock limit of the solve, s (stops with the best so far); null: none",
     ),
+    key(
+        "pose_frame",
+        &["pose_frame"],
+        "\"auto\" or \"camera\" (estimate the base transform) or \"model\" (poses in the model's frame)",
+    ),
+    key(
+        "robust_loss",
+        &["robust", "loss"],
+        "\"none\" (default: least squares, every pose kept, the covariances checked), or \"cauchy\", \"huber\", \"tukey\" (robust loss, then the outlier test)",
+    ),
+    key(
+        "robust_scale",
+        &["robust", "scale"],
+        "the robust loss's scale, standard deviations of a pose residual",
+    ),
+    key(
+        "outlier_level",
+        &["robust", "outlier_level"],
+        "false-alarm probability of the per-pose outlier test",
+    ),
 ];
 
 /// A JSON number for `x`, or an error naming `name` when it is not finite (JSON has no NaN
@@ -238,6 +258,7 @@ impl SolveOptions {
                         .collect(),
                 ),
                 "plain_prior" => Value::Bool(d.prior_shape.is_none()),
+                "robust_loss" => Value::from(d.robust.as_ref().map_or("none", |r| r.loss.name())),
                 "posterior" => Value::Bool(d.posterior.is_some()),
                 "variability" => Value::Null,
                 _ => k

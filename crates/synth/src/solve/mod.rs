@@ -91,12 +91,14 @@ mod keys;
 mod options;
 mod posterior;
 mod prior_path;
+mod robust_rounds;
 
 pub use hops::hop;
 pub use keys::{finite_number, OptionKey, OPTION_KEYS};
-pub use options::{SolveOptions, Stage};
+pub use options::{PoseFrameChoice, SolveOptions, Stage};
 use posterior::posterior_fit;
 use prior_path::{attempt, PriorPath};
+pub use robust_rounds::{Outlier, RobustReport};
 
 /// Progress reported to the observer of [`solve`].
 #[derive(Clone, Debug)]
@@ -147,6 +149,9 @@ pub struct Solution {
     pub alternatives: Vec<State>,
     /// The maximum a posteriori fit ([`SolveOptions::posterior`]), or why there is none.
     pub posterior: Option<Result<PosteriorFit, String>>,
+    /// The robust estimation's findings ([`SolveOptions::robust`]): the outliers left out,
+    /// the noise level and the covariances' check. `None` when it was off.
+    pub robust: Option<RobustReport>,
 }
 
 /// Which estimate [`Solution::fit`] is.
@@ -338,6 +343,11 @@ pub fn check_frames(problem: &Problem) -> Result<(), Error> {
 /// Fits the axes of `init` (its topology, its axes as the starting point) to `task`.
 /// `observer` sees every LM iteration and may stop the solve (the best result so far is
 /// returned, with `stopped` set).
+///
+/// With [`SolveOptions::robust`] (the default) every pose residual is whitened by its
+/// covariance where the task gives one, and after the strategy's fit the poses that fail
+/// the outlier test ([`crate::robust`]) are left out and the strategy runs again without
+/// them ([`Solution::robust`] lists them).
 pub fn solve(
     task: &Task,
     init: &TreeModel,
@@ -351,7 +361,26 @@ pub fn solve(
         Some(t) if start.elapsed().as_secs_f64() > t => Control::Stop,
         _ => observer(p),
     };
+    let mut task = task.clone();
+    task.pose_frame = opts.pose_frame.resolve();
+    let whitening = crate::robust::whitening(&task, opts.rot_scale);
+    let mut sol = solve_plain(&task, init, opts, &whitening, observer)?;
+    robust_rounds::reject_outliers(&task, init, opts, &whitening, &mut sol, observer)?;
+    sol.seconds = start.elapsed().as_secs_f64();
+    Ok(sol)
+}
+
+/// The strategy on `task` as given (every pose kept), its blocks weighted by `whitening`.
+fn solve_plain(
+    task: &Task,
+    init: &TreeModel,
+    opts: &SolveOptions,
+    whitening: &crate::robust::Whitening,
+    observer: &mut dyn FnMut(&Progress) -> Control,
+) -> Result<Solution, Error> {
+    let start = Instant::now();
     let mut problem = Problem::new(init, task, opts.rot_scale)?;
+    problem.set_weights(whitening.matrices.clone());
     check_frames(&problem)?;
     if opts.range_weight > 0.0 {
         let (lo, hi) = problem.model.limits();
@@ -491,7 +520,9 @@ pub fn solve(
     // its offsets).
     let offsets = state.offsets.clone();
     problem.set_limits(None);
-    let ident = identifiability_with(&problem, &state, opts.rank_tolerance, opts.pose_noise);
+    // Covariances given: their noise level, unless one is given.
+    let noise = opts.pose_noise.or(whitening.pose_noise());
+    let ident = identifiability_with(&problem, &state, opts.rank_tolerance, noise);
     let mut model = fitted_model(&problem, &state, &initial);
     if offsets.len() == problem.n_joints() {
         // The range penalty's frame-1 angles: limits relative to the reference (frame 1).
@@ -542,6 +573,7 @@ pub fn solve(
         state,
         initial,
         problem,
+        robust: None,
     })
 }
 /// Per frame (frame 1 first, zeros), the angles of `st` relative to frame 1.

@@ -135,6 +135,44 @@ pub struct SolveOptions {
     /// `None`: none.
     #[serde(default)]
     pub max_seconds: Option<f64>,
+    /// Which frame the data's poses are in ([`PoseFrameChoice`]): by default (`Auto`) the
+    /// base transform from the model's frame to the data's is estimated whatever the input
+    /// format says, so poses in a camera's (or any other) frame fit as well as poses in the
+    /// model's own.
+    #[serde(default)]
+    pub pose_frame: PoseFrameChoice,
+    /// Robust estimation: the loss on each pose's whitened residual and the outlier test
+    /// ([`crate::robust`]). `None`: plain least squares, every pose kept.
+    #[serde(default = "default_robust")]
+    pub robust: Option<crate::robust::RobustOptions>,
+}
+
+/// Which frame the data's poses are in, for the initialisation's base transform.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseFrameChoice {
+    /// Estimate the base transform, whatever the task says: right for data in any frame
+    /// (the model's own included, where the estimate is the identity up to the noise).
+    #[default]
+    Auto,
+    /// The poses are in the model's base frame: the base is the identity.
+    Model,
+    /// The poses are in an unknown frame (a camera's): the base is estimated.
+    Camera,
+}
+
+impl PoseFrameChoice {
+    /// The frame the initialisation assumes for `task`'s poses.
+    pub fn resolve(self) -> handsynth_kinematics::PoseFrame {
+        match self {
+            Self::Model => handsynth_kinematics::PoseFrame::Model,
+            Self::Auto | Self::Camera => handsynth_kinematics::PoseFrame::Camera,
+        }
+    }
+}
+
+fn default_robust() -> Option<crate::robust::RobustOptions> {
+    Some(crate::robust::RobustOptions::default())
 }
 
 fn default_true() -> bool {
@@ -218,6 +256,8 @@ impl Default for SolveOptions {
             posterior: None,
             pose_noise: None,
             max_seconds: None,
+            pose_frame: PoseFrameChoice::Auto,
+            robust: default_robust(),
         }
     }
 }
@@ -227,6 +267,9 @@ impl SolveOptions {
     /// too); the messages name the fields.
     pub fn validate(&self) -> Result<(), Error> {
         self.lm.validate()?;
+        if let Some(r) = &self.robust {
+            r.validate()?;
+        }
         if let Some(n) = self.pose_noise.filter(|n| !(n.is_finite() && *n > 0.0)) {
             return Err(Error::InvalidOptions(format!(
                 "pose noise must be a positive number of mm, got {n} (pose_noise)"
