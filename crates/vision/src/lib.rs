@@ -50,6 +50,7 @@ pub mod marker;
 pub mod mocap;
 pub mod pnp;
 pub mod render;
+pub mod scene;
 pub mod select;
 pub mod simulate;
 pub mod testing;
