@@ -266,6 +266,10 @@ def solve(
     variability: Optional[Sequence[float]] = _LM["variability"],
     pose_noise: Optional[float] = _LM["pose_noise"],
     max_seconds: Optional[float] = _LM["max_seconds"],
+    pose_frame: str = _LM["pose_frame"],
+    robust_loss: str = _LM["robust_loss"],
+    robust_scale: float = _LM["robust_scale"],
+    outlier_level: float = _LM["outlier_level"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
     return _native.solve(
@@ -307,6 +311,10 @@ def solve(
         variability=None if variability is None else list(variability),
         pose_noise=pose_noise,
         max_seconds=max_seconds,
+        pose_frame=pose_frame,
+        robust_loss=robust_loss,
+        robust_scale=robust_scale,
+        outlier_level=outlier_level,
         progress=progress,
     )
 

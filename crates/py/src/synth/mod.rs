@@ -37,7 +37,7 @@ pub fn solve_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 }
 
 /// A JSON value as a Python object (numbers as int or float, arrays as lists).
-fn from_json<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn from_json<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     Ok(match v {
         Value::Null => py.None().into_bound(py),
         Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
@@ -245,6 +245,21 @@ fn progress_dict<'py>(
 /// max_seconds : float, optional
 ///     Wall-clock limit of the whole solve, s: then it stops with the best result so far
 ///     (``stopped`` set), as when ``progress`` returns True. Default: none.
+/// pose_frame : str
+///     ``"auto"`` (default) or ``"camera"``: the base transform from the model's frame to
+///     the data's is estimated, whatever ``task.pose_frame`` says; ``"model"``: the poses are
+///     in the model's own base frame.
+/// robust_loss : str
+///     ``"none"`` (default): least squares, every pose kept, the residuals whitened by the
+///     task's covariances where given and those checked (:attr:`Solution.robust`);
+///     ``"cauchy"``, ``"huber"`` or ``"tukey"``: that loss on each pose's whitened residual,
+///     then the poses failing the outlier test are left out (:attr:`Solution.outliers`). A
+///     single wrong nail pose is mostly absorbed by its frame's angles, so the test finds
+///     few.
+/// robust_scale : float
+///     The loss's scale, standard deviations of a pose residual. Default 3.
+/// outlier_level : float
+///     False-alarm probability of the per-pose outlier test. Default 0.001.
 /// progress : callable, optional
 ///     Called after every LM iteration with a dict (``attempt``, ``run``, ``iteration``,
 ///     ``cost``, ``lambda``, ``step_norm``, ``accepted``, ``seconds``); returning ``True``
@@ -262,7 +277,7 @@ fn progress_dict<'py>(
 #[pyfunction]
 #[pyo3(
     signature = (task, model, *, progress = None, **options),
-    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, max_seconds=None, progress=None)"
+    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, max_seconds=None, pose_frame=None, robust_loss=None, robust_scale=None, outlier_level=None, progress=None)"
 )]
 pub fn solve(
     py: Python<'_>,

@@ -137,6 +137,37 @@ impl PySolution {
         self.sol.stopped
     }
 
+    /// The poses judged outliers and left out of the fit (``robust_loss``): dicts with
+    /// ``branch``, ``frame_index`` (0-based), ``statistic`` (standardised residual),
+    /// ``dof``, ``threshold``, ``position_error_mm`` and ``rotation_error_rad``; empty
+    /// with ``robust_loss="none"`` (the default).
+    #[getter]
+    fn outliers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = self
+            .sol
+            .robust
+            .as_ref()
+            .map_or(serde_json::Value::Array(Vec::new()), |r| {
+                serde_json::to_value(&r.outliers).unwrap_or(serde_json::Value::Null)
+            });
+        super::from_json(py, &v)
+    }
+
+    /// The robust estimation's report (a dict: ``options``, ``outliers``, ``tested``,
+    /// ``noise_mm``, ``from_covariances``, ``chi_square``, ``rounds``, ``skipped``; with
+    /// ``robust_loss="none"`` no pose is tested and ``skipped`` says so).
+    #[getter]
+    fn robust<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = self
+            .sol
+            .robust
+            .as_ref()
+            .map_or(serde_json::Value::Null, |r| {
+                serde_json::to_value(r).unwrap_or(serde_json::Value::Null)
+            });
+        super::from_json(py, &v)
+    }
+
     /// True when KeyboardInterrupt (Ctrl-C) stopped the solve.
     #[getter]
     fn interrupted(&self) -> bool {

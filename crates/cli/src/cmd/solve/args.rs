@@ -286,6 +286,36 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<f64>,
+    /// Which frame the poses are in: auto (default) and camera estimate the base transform
+    /// from the model's frame to the data's whatever the input format says; model takes the
+    /// poses as in the model's own base frame.
+    #[arg(
+        long,
+        value_name = "FRAME",
+        default_value = "auto",
+        value_parser = PossibleValuesParser::new(["auto", "model", "camera"])
+    )]
+    pub pose_frame: String,
+    /// Robust loss on each pose's whitened residual (cauchy, huber, tukey), then the poses
+    /// that fail the outlier test are left out (listed in summary.json); none (default):
+    /// least squares, every pose kept, the covariances' chi-square check still reported. A
+    /// single wrong nail pose is mostly absorbed by its frame's angles, so the test finds
+    /// few (see the docs of handsynth_synth::robust).
+    #[arg(
+        long,
+        value_name = "LOSS",
+        default_value = "none",
+        value_parser = PossibleValuesParser::new(["none", "cauchy", "huber", "tukey"]),
+        hide_short_help = true
+    )]
+    pub robust_loss: String,
+    /// Scale of the robust loss, standard deviations of a pose residual.
+    #[arg(long, value_name = "A", hide_short_help = true)]
+    pub robust_scale: Option<f64>,
+    /// False-alarm probability of the per-pose outlier test (a clean pose is listed with
+    /// this probability).
+    #[arg(long, value_name = "P", hide_short_help = true)]
+    pub outlier_level: Option<f64>,
     /// Wall-clock limit of the whole solve, s: then it stops with the best result so far
     /// written and a note (exit status 0; 130 is kept for Ctrl-C and SIGTERM).
     #[arg(long, value_name = "S", hide_short_help = true)]

@@ -39,6 +39,8 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
     put("seed", a.seed.into());
     put("jacobian", a.jacobian.clone().into());
     put("linear", a.linear.clone().into());
+    put("pose_frame", a.pose_frame.clone().into());
+    put("robust_loss", a.robust_loss.clone().into());
     if let Some(i) = a.iterate {
         put("max_iterations", i.into());
     }
@@ -109,6 +111,8 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
         ("pose_noise", a.pose_noise),
         ("prior_sigma", a.prior_sigma),
         ("max_seconds", a.max_seconds),
+        ("robust_scale", a.robust_scale),
+        ("outlier_level", a.outlier_level),
     ] {
         if let Some(x) = x {
             num(&mut m, key, x)?;

@@ -57,9 +57,31 @@ struct Summary {
     /// Why `--posterior` gave no fit (the least-squares one is written).
     #[serde(skip_serializing_if = "Option::is_none")]
     posterior_unavailable: Option<String>,
+    /// The poses judged outliers and left out of the fit (`--robust-loss`), each with its
+    /// branch, 0-based `frame_index` and residual.
+    outliers: Vec<handsynth_synth::Outlier>,
+    /// The robust estimation: the noise level, the covariances' chi-square check, how
+    /// many poses were tested (none with `--robust-loss none`, the default: `skipped` says
+    /// so).
+    robust: Option<RobustSummary>,
     /// The options the solve ran with (`handsynth_synth::SolveOptions`: the defaults and
     /// every option given), so that a fit can be reproduced from its summary.
     options: SolveOptions,
+}
+
+/// [`handsynth_synth::RobustReport`] without the outlier list (written beside it).
+#[derive(Serialize)]
+struct RobustSummary {
+    loss: &'static str,
+    scale: f64,
+    outlier_level: f64,
+    tested: usize,
+    outlier_count: usize,
+    noise_mm: f64,
+    noise_from_covariances: bool,
+    chi_square: Option<handsynth_synth::robust::ChiSquare>,
+    rounds: usize,
+    skipped: Option<String>,
 }
 
 #[derive(Serialize)]
@@ -141,6 +163,22 @@ pub(super) fn write_outputs(
             least_squares_rms_position_mm: sol.rms.0,
         }),
         posterior_unavailable: sol.posterior_unavailable().map(str::to_string),
+        outliers: sol
+            .robust
+            .as_ref()
+            .map_or_else(Vec::new, |r| r.outliers.clone()),
+        robust: sol.robust.as_ref().map(|r| RobustSummary {
+            loss: r.options.loss.name(),
+            scale: r.options.scale,
+            outlier_level: r.options.outlier_level,
+            tested: r.tested,
+            outlier_count: r.outliers.len(),
+            noise_mm: r.noise_mm,
+            noise_from_covariances: r.from_covariances,
+            chi_square: r.chi_square,
+            rounds: r.rounds,
+            skipped: r.skipped.clone(),
+        }),
         options: opts.clone(),
     };
     crate::cmd::write_atomic(
@@ -163,13 +201,28 @@ pub(super) fn write_outputs(
         let m = handsynth_synth::fitted_model(&sol.problem, alt, &sol.initial);
         crate::cmd::write_atomic(&a.out.join(name), io::model_to_json(&m).as_bytes())?;
     }
-    let fitted = Task {
+    // Outliers are left out: their angles are unknown.
+    let mut fitted = Task {
         truth: Some(Truth {
             model: fit.model.clone(),
             angles: fit.angles.to_vec(),
         }),
         ..task.clone()
     };
+    if let Some(r) = &sol.robust {
+        for o in &r.outliers {
+            if let Some(k) = fitted.branches.iter().position(|b| *b == o.branch) {
+                fitted.poses[k][o.frame_index] = None;
+                if let Some(c) = fitted
+                    .covariances
+                    .get_mut(k)
+                    .and_then(|b| b.get_mut(o.frame_index))
+                {
+                    *c = None;
+                }
+            }
+        }
+    }
     crate::cmd::write_fit_thesis(&a.out, &fitted)?;
     crate::cmd::angles_out::write_fitted(&a.out, &fitted)?;
     crate::cmd::write_atomic(&a.out.join("convergence.csv"), rec.log.as_bytes())?;
@@ -201,6 +254,9 @@ pub(super) fn write_outputs(
                 " in axis distance (--plain-prior)"
             }
         );
+    }
+    if let Some(r) = &sol.robust {
+        let _ = writeln!(s, "{}", robust_line(r));
     }
     if id.undetermined.is_empty() {
         let _ = writeln!(
@@ -252,6 +308,44 @@ pub(super) fn write_outputs(
         );
     }
     Ok(s)
+}
+
+/// The printed line of the robust estimation: outliers left out, the noise level, the
+/// covariances' check.
+fn robust_line(r: &handsynth_synth::RobustReport) -> String {
+    let mut s = if let Some(why) = &r.skipped {
+        format!("outlier test: not run ({why}); {} poses kept", r.tested)
+    } else {
+        format!(
+        "outliers: {} of {} poses left out ({} loss, level {}; summary.json lists them); noise {:.3} mm ({})",
+        r.outliers.len(),
+        r.tested,
+        r.options.loss.name(),
+        r.options.outlier_level,
+        r.noise_mm,
+        if r.from_covariances {
+            "the covariances'"
+        } else {
+            "estimated with the residual's degrees of freedom"
+        }
+    )
+    };
+    if let Some(c) = &r.chi_square {
+        let _ = write!(
+            s,
+            "; covariances vs residual: chi-square {:.1} on {:.1} dof (scale {:.2}, p {:.2e}){}",
+            c.statistic,
+            c.dof,
+            c.scale,
+            c.p_value,
+            if c.p_value < 0.01 && c.scale > 1.0 {
+                ": the covariances understate the errors, the standard deviations are scaled up"
+            } else {
+                ""
+            }
+        );
+    }
+    s
 }
 
 /// "wrote OUT", saying when a previous OUT was replaced (as a whole).
