@@ -194,6 +194,9 @@ impl Whitening {
     }
 }
 
+/// A block's inverse Cholesky factor and its size `det(Σ_r)^{1/12}`.
+type Factor = (Matrix6<f64>, f64);
+
 /// The whitening of `task`'s blocks (in its branch order) for the residual scale `ℓ` =
 /// `rot_scale`: from the task's covariances, where the first frame's and the frame's own are
 /// both given; elsewhere the median block's.
@@ -206,7 +209,7 @@ pub fn whitening(task: &Task, rot_scale: f64) -> Whitening {
     ));
     let m = |c: &PoseCovariance| Matrix6::from_fn(|i, j| 0.5 * (c[i][j] + c[j][i]));
     let nf = task.n_frames().saturating_sub(1);
-    let mut factors: Vec<Vec<Option<(Matrix6<f64>, f64)>>> = Vec::new();
+    let mut factors: Vec<Vec<Option<Factor>>> = Vec::new();
     let mut sizes = Vec::new();
     for cov in &task.covariances {
         let row: Vec<_> = (0..nf)
@@ -367,7 +370,7 @@ pub fn normal_quantile(p: f64) -> f64 {
         -3.969683028665376e1,
         2.209460984245205e2,
         -2.759285104469687e2,
-        1.383577518672690e2,
+        1.383_577_518_672_69e2,
         -3.066479806614716e1,
         2.506628277459239,
     ];

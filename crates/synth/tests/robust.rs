@@ -65,6 +65,9 @@ fn covariances_are_checked_against_the_residual() {
     assert!(r.from_covariances);
     assert!(chi.scale > 0.7 && chi.scale < 1.4, "{chi:?}");
     assert!(r.outliers.is_empty());
+    // Fitted to its noise: the attempts end there, not after every scaled one.
+    let all = 1 + SolveOptions::default().restart_scales.len();
+    assert!(honest.attempts < all, "{} attempts", honest.attempts);
     assert!((r.noise_mm - sigma.0).abs() < 1e-9, "{}", r.noise_mm);
     // The same residual, covariances four times too small.
     let mut low = data.clone();
@@ -78,6 +81,8 @@ fn covariances_are_checked_against_the_residual() {
     let under = go(&low);
     let ru = under.robust.as_ref().unwrap();
     let cu = ru.chi_square.unwrap();
+    // Never at the stated noise level: every scaled attempt runs.
+    assert_eq!(under.attempts, all);
     assert!(
         cu.p_value < 0.01 && cu.scale > 3.0 && cu.scale < 5.5,
         "{cu:?}"

@@ -246,9 +246,10 @@ fn progress_dict<'py>(
 ///     Wall-clock limit of the whole solve, s: then it stops with the best result so far
 ///     (``stopped`` set), as when ``progress`` returns True. Default: none.
 /// pose_frame : str
-///     ``"auto"`` (default) or ``"camera"``: the base transform from the model's frame to
-///     the data's is estimated, whatever ``task.pose_frame`` says; ``"model"``: the poses are
-///     in the model's own base frame.
+///     Whatever ``task.pose_frame`` says: ``"auto"`` (default) takes the identity base or
+///     the estimated one, whichever initialisation fits better (data in a camera's or any
+///     other frame get the estimate); ``"camera"`` always estimates the base transform from
+///     the model's frame to the data's; ``"model"``: the poses are in the model's own frame.
 /// robust_loss : str
 ///     ``"none"`` (default): least squares, every pose kept, the residuals whitened by the
 ///     task's covariances where given and those checked (:attr:`Solution.robust`);

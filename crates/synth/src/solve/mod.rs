@@ -57,7 +57,9 @@
 //!    iterations), except those that finish a near-exact fit (RMS ≤ 1e-6 mm): the next hop
 //!    replaces a run creeping along a plateau (measured: ~40 % of all iterations were such
 //!    runs).
-//! 8. While no attempt fits to `accept_rms`: steps 1 and 3-7 again from the initial model
+//! 8. While no attempt fits to `accept_rms` (nor, when the noise level is known from
+//!    `pose_noise` or the task's covariances and no `posterior` is asked for, to the noise:
+//!    such a fit also skips step 7): steps 1 and 3-7 again from the initial model
 //!    scaled about its base origin by each of `restart_scales` in turn (default 0.92, 1.08,
 //!    0.85, 1.15: a uniformly smaller or larger hand), the lowest cost kept: real hands
 //!    differ from the nominal one's lengths by about ±15 %, and some subjects are reached
@@ -362,12 +364,39 @@ pub fn solve(
         _ => observer(p),
     };
     let mut task = task.clone();
-    task.pose_frame = opts.pose_frame.resolve();
+    task.pose_frame = match opts.pose_frame {
+        PoseFrameChoice::Auto => auto_pose_frame(&task, init, opts.rot_scale)?,
+        choice => choice.resolve(),
+    };
     let whitening = crate::robust::whitening(&task, opts.rot_scale);
     let mut sol = solve_plain(&task, init, opts, &whitening, observer)?;
     robust_rounds::reject_outliers(&task, init, opts, &whitening, &mut sol, observer)?;
     sol.seconds = start.elapsed().as_secs_f64();
     Ok(sol)
+}
+
+/// The frame `PoseFrameChoice::Auto` takes `task`'s poses in: of the model's own (the
+/// identity base) and an estimated base, the one whose initialisation fits the data better.
+/// Data in the model's frame keep the identity (the estimate, from the frame-1 nail poses of
+/// a hand that is not the subject's, starts worse: measured, with two fingers it started
+/// runs in a wrong basin); data in any other frame get the estimate.
+fn auto_pose_frame(
+    task: &Task,
+    init: &TreeModel,
+    rot_scale: f64,
+) -> Result<handsynth_kinematics::PoseFrame, Error> {
+    use handsynth_kinematics::PoseFrame;
+    let problem = Problem::new(init, task, rot_scale)?;
+    let mut best = (f64::INFINITY, PoseFrame::Camera);
+    for frame in [PoseFrame::Model, PoseFrame::Camera] {
+        let mut t = task.clone();
+        t.pose_frame = frame;
+        let c = problem.cost(&initialise(init, &t, rot_scale)?.state, None);
+        if c < best.0 {
+            best = (c, frame);
+        }
+    }
+    Ok(best.1)
 }
 
 /// The strategy on `task` as given (every pose kept), its blocks weighted by `whitening`.
@@ -417,6 +446,13 @@ fn solve_plain(
                 .map(move |(k, &sc)| (k == 0, *sh, sc))
         })
         .collect();
+    // The noise level the data are known to have (a given pose noise, else the
+    // covariances'), for the early end of the attempts and the hops.
+    // Not with `posterior`: its fit starts from every attempt's.
+    let noise_level = opts
+        .pose_noise
+        .or(whitening.pose_noise())
+        .filter(|_| opts.posterior.is_none());
     // Each attempt's pull; the first (the initial model as given, the pull asked for) also
     // picks among exact fits.
     let mut pulls: Vec<PriorPath> = Vec::new();
@@ -467,8 +503,15 @@ fn solve_plain(
                 })
             };
             let (st, runs, stop) = attempt(&mut problem, st0, pull, opts, &mut obs)?;
+            // Basin hopping looks for a lower minimum; a fit already at the known noise level
+            // has none to find that the data could tell apart.
+            let fitted_to_noise = || {
+                noise_level.is_some_and(|n| at_noise_level(&problem, &st, n, opts.rank_tolerance))
+            };
             let (st, runs, stop) = if stop {
                 (st, runs, true)
+            } else if fitted_to_noise() {
+                (st, runs, false)
             } else {
                 hop(&problem, st, runs, opts, &mut rng, &mut obs)?
             };
@@ -481,6 +524,15 @@ fn solve_plain(
             }
             if !square && lowest_cost(&outcomes).is_some_and(|o| o.3 <= opts.accept_rms) {
                 break 'scales;
+            }
+            // Noisy data with a known noise level: a fit whose residual is that of the noise
+            // explains the data as well as any could, so no further attempt can change the
+            // answer by more than the noise does.
+            if let (false, Some(sigma), Some(best)) = (square, noise_level, lowest_cost(&outcomes))
+            {
+                if at_noise_level(&problem, &best.0, sigma, opts.rank_tolerance) {
+                    break 'scales;
+                }
             }
         }
     }
@@ -576,6 +628,19 @@ fn solve_plain(
         robust: None,
     })
 }
+/// Whether the residual of `st` is that of pose noise `sigma` (mm): its noise estimate on
+/// the degrees of freedom of the standard deviations (no range penalty) is within the 99 %
+/// quantile of the chi-square law at `sigma`.
+fn at_noise_level(problem: &Problem, st: &State, sigma: f64, rank_tolerance: f64) -> bool {
+    let mut p = problem.clone();
+    p.set_limits(None);
+    let id = identifiability_with(&p, st, rank_tolerance, None);
+    let nu = id.residual_dof;
+    nu > 0.5
+        && id.estimated_variance > 0.0
+        && id.estimated_variance * nu <= sigma * sigma * crate::robust::chi2_quantile(nu, 0.99)
+}
+
 /// Per frame (frame 1 first, zeros), the angles of `st` relative to frame 1.
 fn relative_angles(problem: &Problem, st: &State) -> Vec<Vec<f64>> {
     let mut angles = vec![vec![0.0; problem.n_joints()]];

@@ -44,6 +44,11 @@ pub struct SolveOptions {
     /// Further attempts when every attempt so far ended above `accept_rms`: the whole
     /// strategy again from the initial model scaled about its base origin by each factor in
     /// turn ([`TreeModel::scaled`](handsynth_kinematics::TreeModel::scaled)); the lowest cost wins. Empty: none.
+    /// When the noise level is known (`pose_noise`, or the task's covariances) the attempts
+    /// also end once the best fit's residual is that of the noise (its chi-square within
+    /// the 99 % quantile), and such a fit skips the basin hopping: noisy data fitted to
+    /// their noise need neither (not with `posterior`, whose fit starts from every
+    /// attempt's).
     #[serde(default = "default_restart_scales")]
     pub restart_scales: Vec<f64>,
     /// Standard deviation of the restart perturbation, rad.
@@ -135,10 +140,10 @@ pub struct SolveOptions {
     /// `None`: none.
     #[serde(default)]
     pub max_seconds: Option<f64>,
-    /// Which frame the data's poses are in ([`PoseFrameChoice`]): by default (`Auto`) the
-    /// base transform from the model's frame to the data's is estimated whatever the input
-    /// format says, so poses in a camera's (or any other) frame fit as well as poses in the
-    /// model's own.
+    /// Which frame the data's poses are in ([`PoseFrameChoice`]): by default (`Auto`),
+    /// whatever the input format says, the base transform from the model's frame to the
+    /// data's is the identity or the estimate, whichever initialisation fits better, so
+    /// poses in a camera's (or any other) frame fit as well as poses in the model's own.
     #[serde(default)]
     pub pose_frame: PoseFrameChoice,
     /// Robust estimation: the loss on each pose's whitened residual and the outlier test
@@ -151,8 +156,9 @@ pub struct SolveOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PoseFrameChoice {
-    /// Estimate the base transform, whatever the task says: right for data in any frame
-    /// (the model's own included, where the estimate is the identity up to the noise).
+    /// Whatever the task says: the identity base or the estimated one, whichever
+    /// initialisation fits the data better (data in the model's frame keep the identity,
+    /// data in any other frame get the estimate).
     #[default]
     Auto,
     /// The poses are in the model's base frame: the base is the identity.
@@ -162,7 +168,8 @@ pub enum PoseFrameChoice {
 }
 
 impl PoseFrameChoice {
-    /// The frame the initialisation assumes for `task`'s poses.
+    /// The frame the initialisation assumes for `task`'s poses (`Auto` as `Camera`; the
+    /// solve itself chooses between the two for `Auto`).
     pub fn resolve(self) -> handsynth_kinematics::PoseFrame {
         match self {
             Self::Model => handsynth_kinematics::PoseFrame::Model,

@@ -286,9 +286,11 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<f64>,
-    /// Which frame the poses are in: auto (default) and camera estimate the base transform
-    /// from the model's frame to the data's whatever the input format says; model takes the
-    /// poses as in the model's own base frame.
+    /// Which frame the poses are in, whatever the input format says: auto (default) takes
+    /// the identity base or the estimated one, whichever initialisation fits better (data
+    /// in a camera's or any other frame get the estimate); camera always estimates the base
+    /// transform from the model's frame to the data's; model takes the poses as in the
+    /// model's own base frame.
     #[arg(
         long,
         value_name = "FRAME",
