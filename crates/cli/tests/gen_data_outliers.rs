@@ -158,9 +158,23 @@ fn named_fingers_swaps_and_the_first_frame() {
             c.poses[idx(src)][o.frame_index]
         );
     }
-    // With 20 of 40 frames per finger drawn from all 40, frame 1 is very likely among them
-    // for one of the two (fixed seed: it is).
-    assert!(rep.outliers.iter().any(|o| o.frame_index == 0));
+    // Every frame of one finger, frame 1 included when asked (and only then).
+    let sub = dir.path().join("all");
+    std::fs::create_dir_all(&sub).expect("mkdir");
+    let every = |first: bool| {
+        let mut extra = vec!["--outliers", "1", "--outlier-branches", "index"];
+        if first {
+            extra.push("--outliers-in-first-frame");
+        }
+        pair(&sub, &extra);
+        report(&sub.join("bad.outliers.json"))
+    };
+    let with = every(true);
+    assert_eq!(with.outliers.len(), 40);
+    assert!(with.outliers.iter().any(|o| o.frame_index == 0));
+    let without = every(false);
+    assert_eq!(without.outliers.len(), 39);
+    assert!(without.outliers.iter().all(|o| o.frame_index > 0));
 }
 
 #[test]
