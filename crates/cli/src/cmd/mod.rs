@@ -17,6 +17,7 @@ pub mod markers;
 pub mod mocap;
 pub mod model;
 pub mod render;
+pub mod render_sequence;
 pub mod simulate_pose;
 pub mod solve;
 pub mod solve_ga;
