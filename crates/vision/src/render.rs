@@ -89,7 +89,9 @@ impl Default for RenderOptions {
     }
 }
 
-struct Prepared {
+/// A marker's plane, prepared for rays through the camera centre (shared with the scene
+/// renderer).
+pub(crate) struct MarkerPlane {
     r_t: Matrix3<f64>,
     t: Vector3<f64>,
     n: Vector3<f64>,
@@ -99,9 +101,43 @@ struct Prepared {
     pattern: Option<(usize, Vec<bool>)>,
 }
 
-impl Prepared {
-    /// Depth along the ray and intensity of the marker at normalised ray `(x, y, 1)`.
-    fn hit(&self, d: &Vector3<f64>, white: f32, black: f32) -> Option<(f64, f32)> {
+impl MarkerPlane {
+    pub(crate) fn new(spec: &MarkerSpec) -> Self {
+        let r = spec
+            .camera_from_marker
+            .rotation()
+            .to_rotation_matrix()
+            .into_inner();
+        let t = spec.camera_from_marker.translation();
+        let n = r.column(2).into_owned();
+        Self {
+            r_t: r.transpose(),
+            t,
+            n,
+            nt: n.dot(&t),
+            half: 0.5 * spec.side_mm,
+            outer: 0.5 * spec.side_mm + spec.border_mm.max(0.0),
+            pattern: spec
+                .pattern
+                .clone()
+                .filter(|(c, b)| *c > 0 && b.len() == c * c),
+        }
+    }
+
+    /// Half the side of the white border's outline, mm.
+    pub(crate) fn outer(&self) -> f64 {
+        self.outer
+    }
+
+    /// The printed face's normal in the camera frame.
+    pub(crate) fn normal(&self) -> &Vector3<f64> {
+        &self.n
+    }
+
+    /// Distance along ray `d` (through the camera centre) and whether the hit is white;
+    /// `None` off the marker or from behind it.
+    #[inline]
+    pub(crate) fn hit(&self, d: &Vector3<f64>) -> Option<(f64, bool)> {
         // Only the printed face is drawn: seen from behind (n·d ≥ 0) the marker is invisible.
         let nd = self.n.dot(d);
         if nd > -1e-12 {
@@ -116,7 +152,7 @@ impl Prepared {
             return None;
         }
         if m.x.abs() > self.half || m.y.abs() > self.half {
-            return Some((lambda, white));
+            return Some((lambda, true));
         }
         if let Some((cells, bits)) = &self.pattern {
             let c = *cells as f64;
@@ -125,10 +161,10 @@ impl Prepared {
             let row = (((self.half - m.y) / (2.0 * self.half)) * c).floor() as usize;
             let idx = row.min(cells - 1) * cells + col.min(cells - 1);
             if bits.get(idx).copied().unwrap_or(false) {
-                return Some((lambda, white));
+                return Some((lambda, true));
             }
         }
-        Some((lambda, black))
+        Some((lambda, false))
     }
 }
 
@@ -139,28 +175,10 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
     let mut img = background(w, h, opts, &mut rng);
     let ss = opts.supersample.max(1);
     for spec in markers {
-        let r = spec
-            .camera_from_marker
-            .rotation()
-            .to_rotation_matrix()
-            .into_inner();
-        let t = spec.camera_from_marker.translation();
-        let n = r.column(2).into_owned();
-        let prep = Prepared {
-            r_t: r.transpose(),
-            t,
-            n,
-            nt: n.dot(&t),
-            half: 0.5 * spec.side_mm,
-            outer: 0.5 * spec.side_mm + spec.border_mm.max(0.0),
-            pattern: spec
-                .pattern
-                .clone()
-                .filter(|(c, b)| *c > 0 && b.len() == c * c),
-        };
+        let prep = MarkerPlane::new(spec);
         // Pixel bounding box of the white square (sampled along its outline, distortion bends
         // edges), grown by 2 px.
-        let Some((x0, y0, x1, y1)) = outline_bbox(camera, &spec.camera_from_marker, prep.outer)
+        let Some((x0, y0, x1, y1)) = outline_bbox(camera, &spec.camera_from_marker, prep.outer())
         else {
             continue;
         };
@@ -199,8 +217,9 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
                         let top = a.coords * (1.0 - fx) + b.coords * fx;
                         let bot = c.coords * (1.0 - fx) + d.coords * fx;
                         let p = top * (1.0 - fy) + bot * fy;
-                        if let Some((_, v)) =
-                            prep.hit(&Vector3::new(p.x, p.y, 1.0), opts.white, opts.black)
+                        if let Some((_, v)) = prep
+                            .hit(&Vector3::new(p.x, p.y, 1.0))
+                            .map(|(l, white)| (l, if white { opts.white } else { opts.black }))
                         {
                             acc += v;
                             hits += 1;
@@ -261,8 +280,20 @@ fn outline_bbox(camera: &Camera, pose: &DualQuat, half: f64) -> Option<(f64, f64
 /// A lit background: a smooth illumination gradient plus `clutter` random rectangles,
 /// discs and bars, some of them dark (clutter the detector must reject: no white border).
 fn background(w: usize, h: usize, opts: &RenderOptions, rng: &mut ChaCha8Rng) -> GrayImage {
-    let mut img = GrayImage::filled(w, h, opts.background);
-    if opts.clutter == 0 {
+    cluttered_background(w, h, opts.background, opts.clutter, rng)
+}
+
+/// Grey `base` lit by a random gradient, with `clutter` random shapes (also the scene
+/// renderer's background); `rng` is not drawn from without clutter.
+pub(crate) fn cluttered_background(
+    w: usize,
+    h: usize,
+    base: f32,
+    clutter: usize,
+    rng: &mut ChaCha8Rng,
+) -> GrayImage {
+    let mut img = GrayImage::filled(w, h, base);
+    if clutter == 0 {
         return img;
     }
     let (gx, gy) = (
@@ -271,14 +302,12 @@ fn background(w: usize, h: usize, opts: &RenderOptions, rng: &mut ChaCha8Rng) ->
     );
     for y in 0..h {
         for x in 0..w {
-            let v = opts.background
-                + gx * (x as f32 / w as f32 - 0.5)
-                + gy * (y as f32 / h as f32 - 0.5);
+            let v = base + gx * (x as f32 / w as f32 - 0.5) + gy * (y as f32 / h as f32 - 0.5);
             img.set(x, y, v);
         }
     }
     let scale = w.min(h) as f64;
-    for _ in 0..opts.clutter {
+    for _ in 0..clutter {
         let kind = rng.random_range(0..3);
         let cx = rng.random_range(0.0..w as f64);
         let cy = rng.random_range(0.0..h as f64);

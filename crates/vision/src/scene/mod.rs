@@ -715,55 +715,5 @@ fn opposition_pose(
 /// discs and bars, some dark (shapes without a white border, which the detector must
 /// reject).
 fn background(w: usize, h: usize, clutter: usize, seed: u64) -> GrayImage {
-    let base = 0.45f32;
-    let mut img = GrayImage::filled(w, h, base);
-    if clutter == 0 {
-        return img;
-    }
-    let mut rng = rng_for(seed, 5);
-    let (gx, gy) = (
-        rng.random_range(-0.15..0.15f32),
-        rng.random_range(-0.15..0.15f32),
-    );
-    for y in 0..h {
-        for x in 0..w {
-            let v = base + gx * (x as f32 / w as f32 - 0.5) + gy * (y as f32 / h as f32 - 0.5);
-            img.set(x, y, v);
-        }
-    }
-    let scale = w.min(h) as f64;
-    for _ in 0..clutter {
-        let kind = rng.random_range(0..3);
-        let cx = rng.random_range(0.0..w as f64);
-        let cy = rng.random_range(0.0..h as f64);
-        let size = rng.random_range(0.02..0.15) * scale;
-        let grey = if rng.random_bool(0.3) {
-            rng.random_range(0.05..0.25f32)
-        } else {
-            rng.random_range(0.25..0.75f32)
-        };
-        let ang = rng.random_range(0.0..std::f64::consts::PI);
-        let aspect = rng.random_range(0.3..1.0);
-        let (s, c) = ang.sin_cos();
-        let r = size * 1.5;
-        let xa = (cx - r).max(0.0) as usize;
-        let xb = ((cx + r) as usize).min(w - 1);
-        let ya = (cy - r).max(0.0) as usize;
-        let yb = ((cy + r) as usize).min(h - 1);
-        for y in ya..=yb {
-            for x in xa..=xb {
-                let (dx, dy) = (x as f64 - cx, y as f64 - cy);
-                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-                let inside = match kind {
-                    0 => u.abs() < size && v.abs() < size * aspect,
-                    1 => (u / size).powi(2) + (v / (size * aspect)).powi(2) < 1.0,
-                    _ => u.abs() < size * 1.5 && v.abs() < size * 0.08,
-                };
-                if inside {
-                    img.set(x, y, grey);
-                }
-            }
-        }
-    }
-    img
+    crate::render::cluttered_background(w, h, 0.45, clutter, &mut rng_for(seed, 5))
 }

@@ -6,10 +6,10 @@
 //! [`MarkerSpec`]: black square, white border, optional pattern, invisible from behind),
 //! hit here by unit rays so that their depth compares with the flesh's.
 
-use nalgebra::{Matrix3, Point2, Vector3};
+use nalgebra::{Point2, Vector3};
 
 use super::body::Capsule;
-use crate::render::MarkerSpec;
+use crate::render::{MarkerPlane, MarkerSpec};
 use crate::{Camera, GrayImage};
 
 /// Owner of a sample: nothing drawn (the background shows).
@@ -211,11 +211,11 @@ impl Samples {
     ) {
         let plane = MarkerPlane::new(spec);
         let Some((x0, y0, x1, y1)) =
-            outline_box(camera, spec, plane.outer).and_then(|b| self.clip(b, 2.0))
+            outline_box(camera, spec, plane.outer()).and_then(|b| self.clip(b, 2.0))
         else {
             return;
         };
-        let lit = light.shade(&plane.n);
+        let lit = light.shade(plane.normal());
         let ss = self.ss;
         for y in y0..=y1 {
             for x in x0..=x1 {
@@ -317,72 +317,6 @@ pub(crate) fn capsule_hit(d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
         }
     }
     best
-}
-
-/// A marker's plane, prepared for unit rays.
-struct MarkerPlane {
-    r_t: Matrix3<f64>,
-    t: Vector3<f64>,
-    n: Vector3<f64>,
-    nt: f64,
-    half: f64,
-    outer: f64,
-    pattern: Option<(usize, Vec<bool>)>,
-}
-
-impl MarkerPlane {
-    fn new(spec: &MarkerSpec) -> Self {
-        let r = spec
-            .camera_from_marker
-            .rotation()
-            .to_rotation_matrix()
-            .into_inner();
-        let t = spec.camera_from_marker.translation();
-        let n = r.column(2).into_owned();
-        Self {
-            r_t: r.transpose(),
-            t,
-            n,
-            nt: n.dot(&t),
-            half: 0.5 * spec.side_mm,
-            outer: 0.5 * spec.side_mm + spec.border_mm.max(0.0),
-            pattern: spec
-                .pattern
-                .clone()
-                .filter(|(c, b)| *c > 0 && b.len() == c * c),
-        }
-    }
-
-    /// Distance along unit ray `d` and whether the hit is white; `None` off the marker or
-    /// from behind it.
-    #[inline]
-    fn hit(&self, d: &Vector3<f64>) -> Option<(f64, bool)> {
-        let nd = self.n.dot(d);
-        if nd > -1e-12 {
-            return None;
-        }
-        let lambda = self.nt / nd;
-        if lambda <= 0.0 {
-            return None;
-        }
-        let m = self.r_t * (d * lambda - self.t);
-        if m.x.abs() > self.outer || m.y.abs() > self.outer {
-            return None;
-        }
-        if m.x.abs() > self.half || m.y.abs() > self.half {
-            return Some((lambda, true));
-        }
-        if let Some((cells, bits)) = &self.pattern {
-            let c = *cells as f64;
-            let col = (((m.x + self.half) / (2.0 * self.half)) * c).floor() as usize;
-            let row = (((self.half - m.y) / (2.0 * self.half)) * c).floor() as usize;
-            let idx = row.min(cells - 1) * cells + col.min(cells - 1);
-            if bits.get(idx).copied().unwrap_or(false) {
-                return Some((lambda, true));
-            }
-        }
-        Some((lambda, false))
-    }
 }
 
 /// The outline of a marker's square of half-side `half` in pixels (16 points per side,
