@@ -321,10 +321,68 @@ fn solve_posterior_writes_the_map_fit_and_refuses_bad_options() {
         let t = std::fs::read_to_string(out.join("summary.json")).expect("summary");
         serde_json::from_str(&t).expect("json")
     };
-    let out = dir.path().join("o1");
-    let msg = ok(&[&["solve", s(&noisy), "-o", s(&out)][..], &quick[..]].concat());
+    // The held-out validation chooses between the two fits (two fingers need 45 frames, so
+    // 5 folds need 56); off, the MAP fit is written. At 50 frames there is none.
+    let long = dir.path().join("long.json");
+    ok(&[
+        "gen-data",
+        "--subject",
+        "--seed",
+        "5",
+        "--poses",
+        "60",
+        "--pose-noise",
+        "0.2,0.2",
+        "-o",
+        s(&long),
+    ]);
+    let out = dir.path().join("o1h");
+    let msg = ok(&[&["solve", s(&long), "-o", s(&out)][..], &quick[..]].concat());
     let v = summary(&out);
+    let h = &v["holdout"];
+    assert_eq!(h["folds"], 5, "{v}");
+    assert_eq!(h["frames"], 59, "{v}");
+    let score = |name: &str| -> f64 {
+        h["scores"]
+            .as_array()
+            .expect("scores")
+            .iter()
+            .find(|c| c["fit"] == name)
+            .and_then(|c| c["score_mm"].as_f64())
+            .unwrap_or_else(|| panic!("no {name} in {h}"))
+    };
+    let (ls, map, init) = (
+        score("least squares"),
+        score("maximum a posteriori"),
+        score("initial model"),
+    );
+    assert!(ls < init && map < init, "{h}");
+    let better = if ls < map {
+        "least squares"
+    } else {
+        "maximum a posteriori"
+    };
+    assert_eq!(v["estimate"], better, "{h}");
+    assert!(
+        msg.contains("held-out prediction (5 folds over 59 frames"),
+        "{msg}"
+    );
+    let out = dir.path().join("o1");
+    let msg = ok(&[
+        &["solve", s(&noisy), "-o", s(&out), "--holdout-folds", "0"][..],
+        &quick[..],
+    ]
+    .concat());
+    let v = summary(&out);
+    assert_eq!(v["holdout"], serde_json::Value::Null, "{v}");
     assert_eq!(v["estimate"], "maximum a posteriori", "{msg}");
+    let out = dir.path().join("o1n");
+    ok(&[&["solve", s(&noisy), "-o", s(&out)][..], &quick[..]].concat());
+    assert_eq!(
+        summary(&out)["holdout"],
+        serde_json::Value::Null,
+        "too few frames"
+    );
     let noise = v["posterior"]["pose_noise_mm"].as_f64().expect("noise");
     assert!((0.1..0.4).contains(&noise), "estimated pose noise {noise}");
     assert_eq!(v["posterior"]["noise_given"], false);

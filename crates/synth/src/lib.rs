@@ -46,9 +46,9 @@ pub use lm::{
 };
 pub use problem::{Axis, Prior, Problem, State};
 pub use solve::{
-    check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, OptionKey, Outlier,
-    PoseFrameChoice, PosteriorFit, Progress, RobustReport, Solution, SolveOptions, Stage,
-    OPTION_KEYS,
+    check_frames, finite_number, fitted_model, is_square, solve, Estimate, Fit, Holdout,
+    HoldoutScore, OptionKey, Outlier, PoseFrameChoice, PosteriorFit, Progress, RobustReport,
+    Solution, SolveOptions, Stage, OPTION_KEYS,
 };
 
 /// Shared by the unit tests.

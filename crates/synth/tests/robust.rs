@@ -13,17 +13,7 @@ use rand_chacha::ChaCha8Rng;
 /// `task` with Gaussian pose noise in the nail frame (`sigma_mm` per translation component,
 /// `sigma_rad` per rotation component) and those covariances recorded.
 fn noisy(task: &Task, sigma_mm: f64, sigma_rad: f64, seed: u64) -> Task {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let normal = rand_distr::Normal::new(0.0, 1.0).unwrap();
-    let mut g = || rng.sample(normal);
-    let mut out = task.clone();
-    for b in &mut out.poses {
-        for p in b.iter_mut().flatten() {
-            let w = Vector3::new(g(), g(), g()) * sigma_rad;
-            let t = Vector3::new(g(), g(), g()) * sigma_mm;
-            *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
-        }
-    }
+    let mut out = support::noisy(task, sigma_mm, sigma_rad, seed);
     let mut cov = [[0.0; 6]; 6];
     for i in 0..3 {
         cov[i][i] = sigma_rad * sigma_rad;

@@ -250,6 +250,12 @@ fn progress_dict<'py>(
 ///     the estimated one, whichever initialisation fits better (data in a camera's or any
 ///     other frame get the estimate); ``"camera"`` always estimates the base transform from
 ///     the model's frame to the data's; ``"model"``: the poses are in the model's own frame.
+/// holdout_folds : int
+///     Folds of the held-out validation over frames (:attr:`Solution.holdout`): the
+///     least-squares fit, the maximum a posteriori fit (``posterior=True``) and the initial
+///     model each refitted without every k-th frame and scored by how well they predict
+///     those frames; the answer is the better-predicting of the two fits. Default 5; 0: off.
+///     Skipped when a fold's training frames are too few to determine the axes.
 /// robust_loss : str
 ///     ``"none"`` (default): least squares, every pose kept, the residuals whitened by the
 ///     task's covariances where given and those checked (:attr:`Solution.robust`);
@@ -278,7 +284,7 @@ fn progress_dict<'py>(
 #[pyfunction]
 #[pyo3(
     signature = (task, model, *, progress = None, **options),
-    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, max_seconds=None, pose_frame=None, robust_loss=None, robust_scale=None, outlier_level=None, progress=None)"
+    text_signature = "(task, model, *, tolerance=None, max_iterations=None, jacobian=None, linear=None, initial_lambda=None, lambda_decrease=None, cost_floor=None, inner_iterations=None, geodesic=None, rot_scale=None, prior_schedule=None, stages=None, restarts=None, restart_scales=None, restart_sigma=None, accept_rms=None, seed=None, rank_tolerance=None, range_weight=None, range_slack=None, angle_starts=None, axis_hops=None, hop_sizes=None, plateau_window=None, plateau_reduction=None, prior_plateau_window=None, prior_plateau_reduction=None, per_branch_starts=None, nearest_exact=None, square_plain_pull=None, plain_prior=None, prior_sigma=None, posterior=None, variability=None, pose_noise=None, max_seconds=None, pose_frame=None, holdout_folds=None, robust_loss=None, robust_scale=None, outlier_level=None, progress=None)"
 )]
 pub fn solve(
     py: Python<'_>,

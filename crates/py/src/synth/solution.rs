@@ -11,6 +11,17 @@ use crate::dq::PyDualQuat;
 use crate::error::{Error, Result};
 use crate::kin::PyTreeModel;
 
+/// A report as Python objects by its JSON form (dicts, lists, numbers); `None` as None.
+fn as_python<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    v: Option<&T>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = v
+        .map_or(Ok(serde_json::Value::Null), serde_json::to_value)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    super::from_json(py, &v)
+}
+
 /// The identifiability report as a dict (see :attr:`Solution.identifiability`).
 fn identifiability_dict<'py>(
     py: Python<'py>,
@@ -143,14 +154,10 @@ impl PySolution {
     /// with ``robust_loss="none"`` (the default).
     #[getter]
     fn outliers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = self
-            .sol
-            .robust
-            .as_ref()
-            .map_or(serde_json::Value::Array(Vec::new()), |r| {
-                serde_json::to_value(&r.outliers).unwrap_or(serde_json::Value::Null)
-            });
-        super::from_json(py, &v)
+        match &self.sol.robust {
+            Some(r) => as_python(py, Some(&r.outliers)),
+            None => super::from_json(py, &serde_json::Value::Array(Vec::new())),
+        }
     }
 
     /// The robust estimation's report (a dict: ``options``, ``outliers``, ``tested``,
@@ -158,14 +165,17 @@ impl PySolution {
     /// ``robust_loss="none"`` no pose is tested and ``skipped`` says so).
     #[getter]
     fn robust<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = self
-            .sol
-            .robust
-            .as_ref()
-            .map_or(serde_json::Value::Null, |r| {
-                serde_json::to_value(r).unwrap_or(serde_json::Value::Null)
-            });
-        super::from_json(py, &v)
+        as_python(py, self.sol.robust.as_ref())
+    }
+
+    /// The held-out validation over frames (``holdout_folds``; a dict: ``folds``,
+    /// ``frames``, ``scores``, a list of dicts with ``fit`` (``"least squares"``,
+    /// ``"maximum a posteriori"``, ``"initial model"``), ``rms_position_mm``,
+    /// ``rms_rotation_rad`` and ``score_mm``, then ``best`` and ``seconds``); None when off
+    /// or when a fold's training frames are too few to determine the axes.
+    #[getter]
+    fn holdout<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        as_python(py, self.sol.holdout.as_ref())
     }
 
     /// True when KeyboardInterrupt (Ctrl-C) stopped the solve.

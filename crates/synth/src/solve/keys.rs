@@ -217,6 +217,11 @@ pub const OPTION_KEYS: &[OptionKey] = &[
         "\"auto\" or \"camera\" (estimate the base transform) or \"model\" (poses in the model's frame)",
     ),
     key(
+        "holdout_folds",
+        &["holdout_folds"],
+        "folds of the held-out validation over frames (0: off)",
+    ),
+    key(
         "robust_loss",
         &["robust", "loss"],
         "\"none\" (default: least squares, every pose kept, the covariances checked), or \"cauchy\", \"huber\", \"tukey\" (robust loss, then the outlier test)",

@@ -88,6 +88,7 @@ use crate::problem::{Problem, State};
 use crate::quality::{identifiability_with, Identifiability};
 use crate::Error;
 
+mod holdout;
 mod hops;
 mod keys;
 mod options;
@@ -95,11 +96,12 @@ mod posterior;
 mod prior_path;
 mod robust_rounds;
 
+pub use holdout::{Holdout, HoldoutScore};
 pub use hops::hop;
 pub use keys::{finite_number, OptionKey, OPTION_KEYS};
 pub use options::{PoseFrameChoice, SolveOptions, Stage};
 use posterior::posterior_fit;
-use prior_path::{attempt, PriorPath};
+use prior_path::{attempt, variability_prior, PriorPath};
 pub use robust_rounds::{Outlier, RobustReport};
 
 /// Progress reported to the observer of [`solve`].
@@ -154,6 +156,11 @@ pub struct Solution {
     /// The robust estimation's findings ([`SolveOptions::robust`]): the outliers left out,
     /// the noise level and the covariances' check. `None` when it was off.
     pub robust: Option<RobustReport>,
+    /// The held-out validation of the least-squares fit, the maximum a posteriori fit (when
+    /// made) and the initial model ([`SolveOptions::holdout_folds`]); `None` when off, when
+    /// the solve was stopped, or when a fold's training frames are too few to determine the
+    /// axes.
+    pub holdout: Option<Holdout>,
 }
 
 /// Which estimate [`Solution::fit`] is.
@@ -178,7 +185,8 @@ impl Estimate {
 }
 
 /// The answer of a solve, borrowed from its [`Solution`]: the maximum a posteriori fit where
-/// one was asked for ([`SolveOptions::posterior`]) and made, else the least-squares fit.
+/// one was asked for ([`SolveOptions::posterior`]) and made, unless the held-out validation
+/// found the least-squares fit to predict better; else the least-squares fit.
 #[derive(Clone, Copy, Debug)]
 pub struct Fit<'a> {
     /// Which one it is.
@@ -202,9 +210,19 @@ pub struct Fit<'a> {
 impl Solution {
     /// The answer: the maximum a posteriori fit when it was made, else the least-squares
     /// fit (the other one stays beside it in the solution).
+    ///
+    /// With a held-out validation ([`Solution::holdout`]) the one of the two that predicts
+    /// the held-out frames better.
     pub fn fit(&self) -> Fit<'_> {
+        let least_squares_predicts_better = self.holdout.as_ref().is_some_and(|h| {
+            let score = |name: &str| h.scores.iter().find(|s| s.fit == name).map(|s| s.score_mm);
+            matches!(
+                (score(Estimate::LeastSquares.name()), score(Estimate::MaximumAPosteriori.name())),
+                (Some(a), Some(b)) if a < b
+            )
+        });
         match &self.posterior {
-            Some(Ok(p)) => Fit {
+            Some(Ok(p)) if !least_squares_predicts_better => Fit {
                 estimate: Estimate::MaximumAPosteriori,
                 state: &p.state,
                 model: &p.model,
@@ -607,9 +625,47 @@ fn solve_plain(
         Some(_) => Some(Err("the solve was stopped".to_string())),
         None => None,
     };
+    // The held-out validation of the candidates (not when stopped, nor past the time limit).
+    let holdout = match opts.holdout_folds {
+        k if k >= 2 && !stopped => {
+            let map_prior = match &posterior {
+                Some(Ok(p)) => Some(
+                    variability_prior(&problem.model, &outcomes[0].4, &p.variability)?
+                        .scaled(p.pose_noise),
+                ),
+                _ => None,
+            };
+            let mut candidates = vec![holdout::Candidate {
+                name: Estimate::LeastSquares.name(),
+                state: &state,
+                refit: Some(None),
+            }];
+            if let (Some(Ok(p)), Some(prior)) = (&posterior, &map_prior) {
+                candidates.push(holdout::Candidate {
+                    name: Estimate::MaximumAPosteriori.name(),
+                    state: &p.state,
+                    refit: Some(Some(prior)),
+                });
+            }
+            // The initial model as given (unscaled): the hand the user would have without
+            // the personalisation.
+            candidates.push(holdout::Candidate {
+                name: "initial model",
+                state: &outcomes[0].4.state,
+                refit: None,
+            });
+            let mut late = || {
+                opts.max_seconds
+                    .is_some_and(|t| start.elapsed().as_secs_f64() > t)
+            };
+            holdout::holdout(&problem, &candidates, k, &opts.lm, &mut late)?
+        }
+        _ => None,
+    };
     let angles = relative_angles(&problem, &state);
     let rms = rms(&problem, &state);
     Ok(Solution {
+        holdout,
         model,
         angles,
         runs,

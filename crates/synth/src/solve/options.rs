@@ -146,6 +146,13 @@ pub struct SolveOptions {
     /// poses in a camera's (or any other) frame fit as well as poses in the model's own.
     #[serde(default)]
     pub pose_frame: PoseFrameChoice,
+    /// Folds of the held-out validation over frames ([`crate::solve::Holdout`]): the
+    /// least-squares fit, the maximum a posteriori fit and the initial model each refitted
+    /// without every `k`-th frame and scored by how well they predict those frames; the
+    /// answer ([`crate::Solution::fit`]) is the better-predicting of the two fits. 0 or 1:
+    /// off.
+    #[serde(default = "default_holdout_folds")]
+    pub holdout_folds: usize,
     /// Robust estimation: the loss on each pose's whitened residual and the outlier test
     /// ([`crate::robust`]). `None`: plain least squares, every pose kept.
     #[serde(default = "default_robust")]
@@ -176,6 +183,10 @@ impl PoseFrameChoice {
             Self::Auto | Self::Camera => handsynth_kinematics::PoseFrame::Camera,
         }
     }
+}
+
+fn default_holdout_folds() -> usize {
+    5
 }
 
 fn default_robust() -> Option<crate::robust::RobustOptions> {
@@ -264,6 +275,7 @@ impl Default for SolveOptions {
             pose_noise: None,
             max_seconds: None,
             pose_frame: PoseFrameChoice::Auto,
+            holdout_folds: default_holdout_folds(),
             robust: default_robust(),
         }
     }

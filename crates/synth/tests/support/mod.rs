@@ -212,3 +212,20 @@ pub fn perturb(model: &TreeModel, seed: u64, tilt: f64, offset: f64) -> TreeMode
         .collect();
     model.with_axes(&axes).expect("same count")
 }
+
+/// `task` with Gaussian pose noise in the nail frame: `sigma_mm` per translation component,
+/// `sigma_rad` per rotation component (no covariances recorded).
+pub fn noisy(task: &Task, sigma_mm: f64, sigma_rad: f64, seed: u64) -> Task {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let normal = rand_distr::Normal::new(0.0, 1.0).expect("unit normal");
+    let mut g = || rng.sample(normal);
+    let mut out = task.clone();
+    for b in &mut out.poses {
+        for p in b.iter_mut().flatten() {
+            let w = Vector3::new(g(), g(), g()) * sigma_rad;
+            let t = Vector3::new(g(), g(), g()) * sigma_mm;
+            *p = *p * DualQuat::from_rotation_translation(&UnitQuaternion::from_scaled_axis(w), &t);
+        }
+    }
+    out
+}

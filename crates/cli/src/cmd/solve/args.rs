@@ -318,6 +318,13 @@ pub struct Args {
     /// this probability).
     #[arg(long, value_name = "P", hide_short_help = true)]
     pub outlier_level: Option<f64>,
+    /// Folds of the held-out validation over frames: the least-squares fit, the maximum a
+    /// posteriori fit (--posterior) and the initial model are each refitted without every
+    /// K-th frame and scored by how well they predict those frames' nail poses (summary.json
+    /// `holdout`); the better-predicting of the two fits is written. 0: off. Skipped when a
+    /// fold's training frames are too few to determine the axes.
+    #[arg(long, value_name = "K", hide_short_help = true)]
+    pub holdout_folds: Option<usize>,
     /// Wall-clock limit of the whole solve, s: then it stops with the best result so far
     /// written and a note (exit status 0; 130 is kept for Ctrl-C and SIGTERM).
     #[arg(long, value_name = "S", hide_short_help = true)]

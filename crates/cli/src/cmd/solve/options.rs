@@ -47,6 +47,9 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
     if let Some(v) = &a.restart_scales {
         put("restart_scales", restart_scales_arg(v)?.into());
     }
+    if let Some(k) = a.holdout_folds {
+        put("holdout_folds", k.into());
+    }
     if let Some(r) = a.restarts {
         put("restarts", r.into());
     }

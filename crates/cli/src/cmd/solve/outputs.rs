@@ -64,6 +64,9 @@ struct Summary {
     /// many poses were tested (none with `--robust-loss none`, the default: `skipped` says
     /// so).
     robust: Option<RobustSummary>,
+    /// The held-out validation (`--holdout-folds`): each candidate's RMS prediction error
+    /// on frames it was not fitted to, and the best; null when off or too few frames.
+    holdout: Option<handsynth_synth::Holdout>,
     /// The options the solve ran with (`handsynth_synth::SolveOptions`: the defaults and
     /// every option given), so that a fit can be reproduced from its summary.
     options: SolveOptions,
@@ -179,6 +182,7 @@ pub(super) fn write_outputs(
             rounds: r.rounds,
             skipped: r.skipped.clone(),
         }),
+        holdout: sol.holdout.clone(),
         options: opts.clone(),
     };
     crate::cmd::write_atomic(
@@ -291,6 +295,12 @@ pub(super) fn write_outputs(
                 sol.rms.0
             );
         }
+        (Some(Ok(_)), None) => {
+            let _ = writeln!(
+                s,
+                "written: the least-squares fit, which predicts the held-out frames better than the maximum a posteriori fit (summary.json holdout)"
+            );
+        }
         (Some(Err(why)), None) => {
             let _ = writeln!(
                 s,
@@ -298,6 +308,9 @@ pub(super) fn write_outputs(
             );
         }
         _ => {}
+    }
+    if let Some(h) = &sol.holdout {
+        let _ = writeln!(s, "{}", holdout_line(h));
     }
     if let Some(e) = &errs {
         let md = e.iter().map(|x| x.direction).fold(0.0, f64::max);
@@ -344,6 +357,31 @@ fn robust_line(r: &handsynth_synth::RobustReport) -> String {
                 ""
             }
         );
+    }
+    s
+}
+
+/// The printed line of the held-out validation: every candidate's prediction error.
+fn holdout_line(h: &handsynth_synth::Holdout) -> String {
+    let figures: Vec<String> = h
+        .scores
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {:.3} mm / {:.4} rad",
+                c.fit, c.rms_position_mm, c.rms_rotation_rad
+            )
+        })
+        .collect();
+    let mut s = format!(
+        "held-out prediction ({} folds over {} frames, RMS nail error): {}; best: {}",
+        h.folds,
+        h.frames,
+        figures.join(", "),
+        h.best
+    );
+    if h.best == "initial model" {
+        s.push_str(" (the data did not improve on the initial model's predictions)");
     }
     s
 }
