@@ -11,6 +11,15 @@
 //! nail position (mm) and rotation (rad) errors. A fit that learnt the noise, not the hand,
 //! predicts worse than one that did not: this is the check a user without ground truth has.
 //!
+//! The refits run to convergence (up to 100 LM iterations), never a few steps: a refit
+//! stopped early stays near the full fit, which has seen the held-out frames, and predicts
+//! them too well (measured, 40 noisy frames of the whole hand: capped at 10 iterations the
+//! least-squares fit's score fell from 1.2-5.3 mm to 0.54-0.59 mm, below the MAP fit's, and
+//! the validation chose the fit further from the truth on 2 of 3 subjects). Where the data
+//! leave the least-squares fit ill-determined it may still be moving after 100 iterations
+//! (one subject: 1.2 mm at 100, 17 mm at 200), so its figure is then a lower bound; the MAP
+//! fit's converges (the same to the digits at 100 and 200).
+//!
 //! No validation when a fold's training frames are too few to determine the axes (fewer
 //! than [`crate::dims::min_frames`]): there every fit is exact on its training frames and
 //! the comparison says nothing about the hand.

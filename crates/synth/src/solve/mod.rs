@@ -465,12 +465,11 @@ fn solve_plain(
         })
         .collect();
     // The noise level the data are known to have (a given pose noise, else the
-    // covariances'), for the early end of the attempts and the hops.
-    // Not with `posterior`: its fit starts from every attempt's.
-    let noise_level = opts
-        .pose_noise
-        .or(whitening.pose_noise())
-        .filter(|_| opts.posterior.is_none());
+    // covariances'), for the early end of the attempts and the hops. With `posterior` too:
+    // its fit starts from the least-squares fit and from the initial model (the prior's
+    // centre) whatever the attempts (measured, 300 noisy frames with covariances: every
+    // attempt run, 757 s, of which the MAP fit's LM 4.5 s).
+    let noise_level = opts.pose_noise.or(whitening.pose_noise());
     // Each attempt's pull; the first (the initial model as given, the pull asked for) also
     // picks among exact fits.
     let mut pulls: Vec<PriorPath> = Vec::new();

@@ -47,8 +47,8 @@ pub struct SolveOptions {
     /// When the noise level is known (`pose_noise`, or the task's covariances) the attempts
     /// also end once the best fit's residual is that of the noise (its chi-square within
     /// the 99 % quantile), and such a fit skips the basin hopping: noisy data fitted to
-    /// their noise need neither (not with `posterior`, whose fit starts from every
-    /// attempt's).
+    /// their noise need neither (with `posterior` too: its fit starts from the
+    /// least-squares fit and from the initial model whatever the attempts).
     #[serde(default = "default_restart_scales")]
     pub restart_scales: Vec<f64>,
     /// Standard deviation of the restart perturbation, rad.
