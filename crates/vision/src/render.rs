@@ -253,14 +253,12 @@ pub fn render(camera: &Camera, markers: &[MarkerSpec], opts: &RenderOptions) -> 
     img
 }
 
-fn outline_bbox(camera: &Camera, pose: &DualQuat, half: f64) -> Option<(f64, f64, f64, f64)> {
-    let mut bb = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
+/// The outline of a square of half-side `half` (mm) at `pose` in pixels, 16 points per side
+/// (distortion bends the edges); `None` when part of it is behind the camera. Shared with
+/// the scene renderer.
+pub(crate) fn outline_px(camera: &Camera, pose: &DualQuat, half: f64) -> Option<Vec<Point2<f64>>> {
     let k = 16;
+    let mut out = Vec::with_capacity(4 * k);
     for side in 0..4 {
         for i in 0..k {
             let s = -half + 2.0 * half * i as f64 / k as f64;
@@ -270,10 +268,27 @@ fn outline_bbox(camera: &Camera, pose: &DualQuat, half: f64) -> Option<(f64, f64
                 2 => Vector3::new(-s, -half, 0.0),
                 _ => Vector3::new(-half, s, 0.0),
             };
-            let p = camera.project(&pose.transform_point(&m))?;
-            bb = (bb.0.min(p.x), bb.1.min(p.y), bb.2.max(p.x), bb.3.max(p.y));
+            out.push(camera.project(&pose.transform_point(&m))?);
         }
     }
+    Some(out)
+}
+
+/// The pixel bounding box `(x0, y0, x1, y1)` of [`outline_px`].
+pub(crate) fn outline_bbox(
+    camera: &Camera,
+    pose: &DualQuat,
+    half: f64,
+) -> Option<(f64, f64, f64, f64)> {
+    let bb = outline_px(camera, pose, half)?.iter().fold(
+        (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |b, p| (b.0.min(p.x), b.1.min(p.y), b.2.max(p.x), b.3.max(p.y)),
+    );
     bb.0.is_finite().then_some(bb)
 }
 

@@ -535,8 +535,12 @@ fn marker_visibility(samples: &Samples, cam: &Camera, specs: &[MarkerSpec]) -> V
         .iter()
         .enumerate()
         .map(|(m, spec)| {
-            let full = raster::outline_px(cam, spec, spec.side_mm * 0.5 + spec.border_mm)
-                .map_or(0.0, |o| raster::polygon_area(&o));
+            let full = crate::render::outline_px(
+                cam,
+                &spec.camera_from_marker,
+                spec.side_mm * 0.5 + spec.border_mm,
+            )
+            .map_or(0.0, |o| raster::polygon_area(&o));
             let seen = samples.count(OWNER_MARKER0 + m as u8) as f64 / ss2;
             if full > 0.0 {
                 (seen / full).min(1.0)

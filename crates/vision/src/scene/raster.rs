@@ -9,7 +9,7 @@
 use nalgebra::{Point2, Vector3};
 
 use super::body::Capsule;
-use crate::render::{MarkerPlane, MarkerSpec};
+use crate::render::{outline_bbox, MarkerPlane, MarkerSpec};
 use crate::{Camera, GrayImage};
 
 /// Owner of a sample: nothing drawn (the background shows).
@@ -210,8 +210,8 @@ impl Samples {
         light: &Light,
     ) {
         let plane = MarkerPlane::new(spec);
-        let Some((x0, y0, x1, y1)) =
-            outline_box(camera, spec, plane.outer()).and_then(|b| self.clip(b, 2.0))
+        let Some((x0, y0, x1, y1)) = outline_bbox(camera, &spec.camera_from_marker, plane.outer())
+            .and_then(|b| self.clip(b, 2.0))
         else {
             return;
         };
@@ -317,43 +317,6 @@ pub(crate) fn capsule_hit(d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
         }
     }
     best
-}
-
-/// The outline of a marker's square of half-side `half` in pixels (16 points per side,
-/// distortion bends the edges); `None` when part of it is behind the camera.
-pub(crate) fn outline_px(
-    camera: &Camera,
-    spec: &MarkerSpec,
-    half: f64,
-) -> Option<Vec<Point2<f64>>> {
-    let k = 16;
-    let mut out = Vec::with_capacity(4 * k);
-    for side in 0..4 {
-        for i in 0..k {
-            let s = -half + 2.0 * half * i as f64 / k as f64;
-            let m = match side {
-                0 => Vector3::new(s, half, 0.0),
-                1 => Vector3::new(half, -s, 0.0),
-                2 => Vector3::new(-s, -half, 0.0),
-                _ => Vector3::new(-half, s, 0.0),
-            };
-            out.push(camera.project(&spec.camera_from_marker.transform_point(&m))?);
-        }
-    }
-    Some(out)
-}
-
-fn outline_box(camera: &Camera, spec: &MarkerSpec, half: f64) -> Option<(f64, f64, f64, f64)> {
-    let pts = outline_px(camera, spec, half)?;
-    Some(pts.iter().fold(
-        (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |b, p| (b.0.min(p.x), b.1.min(p.y), b.2.max(p.x), b.3.max(p.y)),
-    ))
 }
 
 /// The area of a polygon, px² (shoelace).
