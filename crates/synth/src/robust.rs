@@ -358,6 +358,11 @@ fn pseudo_inverse(a: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// The `p` quantile of the chi-square law with `nu` degrees of freedom (Wilson-Hilferty;
 /// within a few per cent at `nu ≥ 1` in the tails used here).
+///
+/// Written here rather than taken from a statistics crate (statrs): the tests need three
+/// closed forms (this, [`normal_quantile`] and the normal distribution function) at
+/// fractional degrees of freedom (`6 − leverage`) and a few per cent of accuracy, which does
+/// not warrant a dependency and its special-function machinery.
 pub fn chi2_quantile(nu: f64, p: f64) -> f64 {
     let z = normal_quantile(p);
     let c = 2.0 / (9.0 * nu);
