@@ -30,6 +30,7 @@ const QUALITY: Choices<Quality> = Choices {
         ("good", Quality::Good),
         ("ambiguous", Quality::Ambiguous),
         ("high_error", Quality::HighError),
+        ("identity_doubtful", Quality::IdentityDoubtful),
     ],
 };
 
@@ -82,7 +83,7 @@ impl PyTracking {
     }
 
     /// Every marker observation of every frame read: dicts with ``frame``, ``name``,
-    /// ``finger``, ``quality`` (``"good"``, ``"ambiguous"``, ``"high_error"``),
+    /// ``finger``, ``quality`` (``"good"``, ``"ambiguous"``, ``"high_error"``, ``"identity_doubtful"``),
     /// ``corners_px`` ((4, 2) array), ``camera_from_nail`` ((4, 4) array),
     /// ``reprojection_px``, ``ambiguity``, ``chosen_by_prior``, ``redetected``.
     #[getter]
@@ -214,6 +215,7 @@ pub fn track(
         method,
         max_reprojection_px: max_reprojection,
         use_descriptors: true,
+        guard_identities: true,
     };
     let mut tracker = Tracker::new(cam, marker_size, opts)?;
     if let Some(l) = &labels {

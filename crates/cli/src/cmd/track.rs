@@ -8,7 +8,8 @@ use handsynth_kinematics::io::{thesis, write_task_json};
 use handsynth_vision::select::{select_frames, SelectOptions};
 use handsynth_vision::sequence::ImageSequence;
 use handsynth_vision::track::{
-    task_from_frames, Finger, FingerLabels, FrameObservation, Quality, TrackOptions, Tracker,
+    task_from_frames, Finger, FingerLabels, FrameObservation, Quality, Repair, TrackOptions,
+    Tracker, LAYOUT_ORDER,
 };
 use serde::Serialize;
 
@@ -42,8 +43,17 @@ and a minimum-cost (Hungarian) assignment with DAISY-style corner descriptors; a
 for some frames is searched for in a growing window. When \
 both planar pose minima fit the corners, each is followed through the frames as a branch and \
 the branch with the lower accumulated reprojection error gives the pose.\n\n\
-Every observation gets a quality flag (good, ambiguous, high_error); only good ones become \
-poses in the task, the others are null (kept with --keep-flagged). --observations writes \
+Identities are guarded: a track that may hold another track's marker (it lost its own next \
+to one, or it was matched farther from its prediction than a marker side, half a side after \
+being lost) is in doubt, with the tracks it may have exchanged markers with, until the hand's \
+layout settles them for 3 frames in a row: the nails' order along the arc with all five seen, \
+or the trusted markers seen beside them (of two nails, the one whose finger is nearer a third \
+nail's along the hand is nearer it in the image). They then take the fingers found (a repair \
+where that differs).\n\n\
+Every observation gets a quality flag (good, ambiguous, high_error, identity_doubtful); only \
+good ones become poses in the task, the others are null (kept with --keep-flagged). After the \
+run a table gives per finger the good, flagged (by reason) and missing frames and the \
+repairs. --observations writes \
 every observation with its flag, errors and corners as JSON. --select N keeps at most N \
 well-conditioned, mutually distinct frames (thesis §3.7).\n\n\
 Poses are camera_from_nail in mm (pose_frame `camera`): the marker frame is taken as the nail \
@@ -120,6 +130,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         method: a.method.into(),
         max_reprojection_px: a.max_reprojection,
         use_descriptors: true,
+        guard_identities: true,
     };
     let mut tracker = Tracker::new(camera, a.marker_size, opts)?;
     if let Some(l) = &a.labels {
@@ -234,7 +245,45 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         5 * keep.len(),
         a.output.display()
     );
+    eprint!("{}", finger_report(&frames, tracker.repairs()));
     Ok(())
+}
+
+/// Per finger: frames with a good pose, flagged observations (by reason), frames without an
+/// observation, and the identity repairs the hand's layout made.
+fn finger_report(frames: &[FrameObservation], repairs: &[Repair]) -> String {
+    let mut out = String::from(
+        "finger   good  doubtful_identity  high_error  ambiguous  missing  repaired\n",
+    );
+    for f in LAYOUT_ORDER {
+        let count = |q: Quality| {
+            frames
+                .iter()
+                .filter(|o| o.finger(f).is_some_and(|m| m.quality == q))
+                .count()
+        };
+        let missing = frames.iter().filter(|o| o.finger(f).is_none()).count();
+        let repaired = repairs.iter().filter(|r| r.to == f).count();
+        out += &format!(
+            "{:<7} {:>5}  {:>17}  {:>10}  {:>9}  {:>7}  {:>8}\n",
+            f.name(),
+            count(Quality::Good),
+            count(Quality::IdentityDoubtful),
+            count(Quality::HighError),
+            count(Quality::Ambiguous),
+            missing,
+            repaired
+        );
+    }
+    for r in repairs {
+        out += &format!(
+            "frame {}: the {} track is the {} from here on (the hand's layout)\n",
+            r.frame,
+            r.from.name(),
+            r.to.name()
+        );
+    }
+    out
 }
 
 /// clap value parser of `--select`: a frame count of at least 1.

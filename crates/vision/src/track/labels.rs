@@ -75,6 +75,32 @@ pub const LAYOUT_MIN_END_RATIO: f64 = 1.25;
 /// along the arc. Returns index `i`'s finger, or why the layout is undecidable (no clear
 /// open end, or the two ends equally spaced): then a labelling file is needed.
 pub fn label_by_layout(centres: &[Point2<f64>; 5]) -> std::result::Result<[Finger; 5], String> {
+    let arc = layout_arc(centres)?;
+    let d = |a: usize, b: usize| (centres[a] - centres[b]).norm();
+    let (start_gap, end_gap) = (d(arc[0], arc[1]), d(arc[4], arc[3]));
+    let ratio = start_gap.max(end_gap) / start_gap.min(end_gap).max(1e-12);
+    if ratio < LAYOUT_MIN_END_RATIO {
+        return Err(format!(
+            "cannot tell the thumb from the fourth finger: the two ends of the row are spaced \
+             {start_gap:.0} and {end_gap:.0} px from their neighbours"
+        ));
+    }
+    let arc: Vec<usize> = if start_gap >= end_gap {
+        arc.to_vec()
+    } else {
+        arc.into_iter().rev().collect()
+    };
+    let mut out = [Finger::Thumb; 5];
+    for (k, &i) in arc.iter().enumerate() {
+        out[i] = LAYOUT_ORDER[k];
+    }
+    Ok(out)
+}
+
+/// The five marker centres in their order along the arc of the hand (from one end to the
+/// other, either direction): sorted by angle about their centroid and cut at the largest
+/// angular gap, which must be at least [`LAYOUT_MIN_GAP_RATIO`] times the next largest.
+pub(super) fn layout_arc(centres: &[Point2<f64>; 5]) -> std::result::Result<[usize; 5], String> {
     let m = centres.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 5.0;
     let mut order: Vec<(usize, f64)> = centres
         .iter()
@@ -108,24 +134,5 @@ pub fn label_by_layout(centres: &[Point2<f64>; 5]) -> std::result::Result<[Finge
     }
     let open = (0..5).find(|&k| gaps[k] == sorted[0]).unwrap_or(0);
     // The arc, from the marker after the open gap round to the one before it.
-    let arc: Vec<usize> = (1..=5).map(|k| order[(open + k) % 5].0).collect();
-    let d = |a: usize, b: usize| (centres[a] - centres[b]).norm();
-    let (start_gap, end_gap) = (d(arc[0], arc[1]), d(arc[4], arc[3]));
-    let ratio = start_gap.max(end_gap) / start_gap.min(end_gap).max(1e-12);
-    if ratio < LAYOUT_MIN_END_RATIO {
-        return Err(format!(
-            "cannot tell the thumb from the fourth finger: the two ends of the row are spaced \
-             {start_gap:.0} and {end_gap:.0} px from their neighbours"
-        ));
-    }
-    let arc: Vec<usize> = if start_gap >= end_gap {
-        arc
-    } else {
-        arc.into_iter().rev().collect()
-    };
-    let mut out = [Finger::Thumb; 5];
-    for (k, &i) in arc.iter().enumerate() {
-        out[i] = LAYOUT_ORDER[k];
-    }
-    Ok(out)
+    Ok(std::array::from_fn(|k| order[(open + k + 1) % 5].0))
 }

@@ -6,7 +6,10 @@
 //! fingers labelled from the first frame's layout ([`label_by_layout`]) or a labelling file
 //! ([`FingerLabels`]); the two planar pose minima are followed as two branches through the
 //! frames and the one with the lower accumulated reprojection error is reported
-//! ([`BRANCH_DECAY`], [`BRANCH_MERGE_RAD`]).
+//! ([`BRANCH_DECAY`], [`BRANCH_MERGE_RAD`]). The identity guard ([`guard`]) puts a track in
+//! doubt where it may hold another finger's marker (a marker lost next to another, a match
+//! far from its prediction) and reports its observations as [`Quality::IdentityDoubtful`]
+//! until the hand's layout settles it ([`Tracker::repairs`] lists the identities it changed).
 //!
 //! # Labelling file
 //!
@@ -19,11 +22,15 @@
 //! ```
 //!
 //! Each named finger takes the detected marker nearest its position (a joint assignment:
-//! no marker twice); only the named fingers are tracked. Tracking starts at the first frame
-//! with at least as many markers as names.
+//! no marker twice) if it lies within two of its sides ([`LABEL_REACH_SIDES`]); a
+//! finger without one starts as lost at its position (found again later nearby, or in doubt
+//! until the layout settles it, see [`guard`]). Only the named fingers are tracked.
+//! Tracking starts at the first frame with at least as many markers as names and one of them
+//! near its position.
 
 pub mod assign;
 pub mod descriptor;
+pub mod guard;
 mod labels;
 mod matching;
 mod state;
@@ -36,9 +43,13 @@ use nalgebra::Point2;
 use crate::marker::DetectorOptions;
 use crate::pnp::PoseMethod;
 
+pub use guard::{
+    Repair, ANCHOR_MARGIN_SIDES, DOUBT_MARGIN_SIDES, DOUBT_REACH_SIDES, LAYOUT_CONFIRM_FRAMES,
+    MATCH_TRUST_SIDES, REDETECT_DOUBT_MARGIN_SIDES, REDETECT_TRUST_SIDES,
+};
 pub use labels::{label_by_layout, FingerLabels, LAYOUT_MIN_END_RATIO, LAYOUT_MIN_GAP_RATIO};
 pub use task::{pooled_corner_sigma, task_from_frames, MIN_CORNER_SIGMA_PX};
-pub use tracker::Tracker;
+pub use tracker::{Tracker, LABEL_REACH_SIDES};
 
 /// The five fingers: the kinematic model's own type (its `ALL` is the task's branch order,
 /// index to thumb), so a tracked finger is the model's branch without a name table between.
@@ -65,6 +76,10 @@ pub enum Quality {
     Ambiguous,
     /// Reprojection error above [`TrackOptions::max_reprojection_px`].
     HighError,
+    /// The marker may be another finger's: the track lost its own marker next to another
+    /// track's, or the hand's layout contradicts it, and the layout has not settled it yet
+    /// (see [`guard`]).
+    IdentityDoubtful,
 }
 
 /// A marker seen in one frame.
@@ -151,6 +166,9 @@ pub struct TrackOptions {
     pub max_reprojection_px: f64,
     /// Compute descriptors and use them in matching.
     pub use_descriptors: bool,
+    /// Put identities in doubt and settle them by the hand's layout ([`guard`]); off, every
+    /// match is trusted (the tracker without its guard, for comparison).
+    pub guard_identities: bool,
 }
 
 impl Default for TrackOptions {
@@ -160,6 +178,7 @@ impl Default for TrackOptions {
             method: PoseMethod::Ippe,
             max_reprojection_px: 1.0,
             use_descriptors: true,
+            guard_identities: true,
         }
     }
 }

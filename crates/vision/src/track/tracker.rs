@@ -5,6 +5,7 @@ use nalgebra::Point2;
 
 use super::assign;
 use super::descriptor::{describe, Descriptor};
+use super::guard::{Guard, Repair};
 use super::state::Track;
 use super::{
     descriptor_radius, label_by_layout, Finger, FingerLabels, FrameObservation, MarkerObservation,
@@ -14,6 +15,10 @@ use crate::error::{Error, Result};
 use crate::marker::{check_size, detect_quads, Quad};
 use crate::pnp::solve_square_px;
 use crate::{Camera, GrayImage};
+
+/// A labelling file's finger takes a candidate only this close to its position, in the
+/// candidate's sides; without one it starts as lost at its position.
+pub const LABEL_REACH_SIDES: f64 = 2.0;
 
 /// A track's match in one frame: track index, the quad in tracked corner order, whether it
 /// was a re-detection, and the quad's corner descriptors in that order (when computed).
@@ -27,6 +32,7 @@ pub struct Tracker {
     pub(super) labels: Option<FingerLabels>,
     pub(super) tracks: Vec<Track>,
     pub(super) frame: usize,
+    pub(super) guard: Guard,
 }
 
 impl Tracker {
@@ -46,6 +52,7 @@ impl Tracker {
             labels: None,
             tracks: Vec::new(),
             frame: 0,
+            guard: Guard::default(),
         })
     }
 
@@ -53,6 +60,11 @@ impl Tracker {
     pub fn with_labels(mut self, labels: FingerLabels) -> Self {
         self.labels = Some(labels);
         self
+    }
+
+    /// The identity repairs the hand's layout made so far (see [`super::guard`]).
+    pub fn repairs(&self) -> &[Repair] {
+        &self.guard.repairs
     }
 
     /// True once the fingers have been labelled.
@@ -97,6 +109,7 @@ impl Tracker {
                 .tracks
                 .iter()
                 .enumerate()
+                .filter(|(_, t)| t.lost == 0)
                 .map(|(i, t)| {
                     (
                         i,
@@ -126,6 +139,9 @@ impl Tracker {
                 (self.assign(img, &quads), quads.len())
             }
         };
+        if self.opts.guard_identities {
+            self.guard.doubt_matches(&mut self.tracks, &assigned);
+        }
         for (ti, t) in self.tracks.iter_mut().enumerate() {
             if !assigned.iter().any(|a| a.0 == ti) {
                 t.lost += 1;
@@ -136,19 +152,55 @@ impl Tracker {
     }
 
     fn initialise(&mut self, img: &GrayImage, quads: &[Quad], index: usize) -> Result<()> {
-        let pick: Vec<(Finger, Quad)> = if let Some(labels) = &self.labels {
+        let pick: Vec<(Finger, Quad, bool)> = if let Some(labels) = &self.labels {
             let entries = labels.entries();
             if quads.len() < entries.len() {
                 return Ok(());
             }
-            // Each named finger gets the nearest candidate, jointly (no candidate twice).
+            // Each named finger gets the nearest candidate, jointly (no candidate twice; the
+            // costs scaled below the cost of leaving a finger out, so every one is matched).
             let got = assign::assign(entries.len(), quads.len(), |r, c| {
-                Some((quads[c].centre() - entries[r].1).norm())
+                Some((quads[c].centre() - entries[r].1).norm() * 1e-6)
             });
-            entries
+            let picked: Vec<(Finger, Point2<f64>, Option<Quad>)> = entries
                 .iter()
                 .zip(got)
-                .filter_map(|((f, _), c)| c.map(|c| (*f, quads[c])))
+                .map(|((f, p), c)| {
+                    let near = c
+                        .map(|c| quads[c])
+                        .filter(|q| (q.centre() - p).norm() <= LABEL_REACH_SIDES * q.mean_side());
+                    (*f, *p, near)
+                })
+                .collect();
+            let mut sides: Vec<f64> = picked
+                .iter()
+                .filter_map(|x| x.2.map(|q| q.mean_side()))
+                .collect();
+            if sides.is_empty() {
+                return Ok(());
+            }
+            sides.sort_by(f64::total_cmp);
+            let side = sides[sides.len() / 2];
+            // A finger with no candidate near its position: tracked from there as lost (found
+            // again within the re-detection gate; farther than a side, in doubt).
+            picked
+                .into_iter()
+                .map(|(f, p, q)| match q {
+                    Some(q) => (f, q, true),
+                    None => {
+                        let h = 0.5 * side;
+                        let corners = [(-h, -h), (h, -h), (h, h), (-h, h)]
+                            .map(|(dx, dy)| Point2::new(p.x + dx, p.y + dy));
+                        (
+                            f,
+                            Quad {
+                                corners_px: corners,
+                                contrast: 0.0,
+                            },
+                            false,
+                        )
+                    }
+                })
                 .collect()
         } else {
             if quads.len() < 5 {
@@ -169,7 +221,11 @@ impl Tracker {
                 frame: index,
                 reason,
             })?;
-            labels.into_iter().zip(q).collect()
+            labels
+                .into_iter()
+                .zip(q)
+                .map(|(f, q)| (f, q, true))
+                .collect()
         };
         if pick.is_empty() {
             return Err(Error::Labelling {
@@ -180,15 +236,18 @@ impl Tracker {
         }
         let mut tracks: Vec<Track> = pick
             .into_iter()
-            .map(|(finger, q)| Track {
+            .map(|(finger, q, found)| Track {
                 finger,
                 corners: q.corners_px,
                 previous_corners: None,
                 rotation: None,
                 branches: None,
                 side: q.mean_side(),
-                lost: 0,
-                descriptors: self.descriptors(img, &q.corners_px, q.mean_side()),
+                lost: usize::from(!found),
+                descriptors: found
+                    .then(|| self.descriptors(img, &q.corners_px, q.mean_side()))
+                    .flatten(),
+                doubtful: false,
             })
             .collect();
         tracks.sort_by_key(|t| t.finger);
@@ -202,6 +261,28 @@ impl Tracker {
         assigned: Vec<Match>,
         candidates: usize,
     ) -> FrameObservation {
+        let mut centres = vec![None; self.tracks.len()];
+        for m in &assigned {
+            centres[m.0] = Some(m.1.centre());
+        }
+        let mut assigned = assigned;
+        if self.opts.guard_identities {
+            for ti in self.guard.check_layout(index, &mut self.tracks, &centres) {
+                // The track's corner order and pose history may be another marker's: turn its
+                // corners to continue its finger's last trusted direction, start afresh.
+                let t = &mut self.tracks[ti];
+                t.previous_corners = None;
+                t.rotation = None;
+                t.branches = None;
+                if let Some(m) = assigned.iter_mut().find(|m| m.0 == ti) {
+                    let k = self.guard.corner_shift(t.finger, &m.1.corners_px);
+                    m.1 = m.1.rotated(k);
+                    if let Some(d) = &mut m.3 {
+                        d.rotate_left(k);
+                    }
+                }
+            }
+        }
         let mut markers = Vec::new();
         for (ti, q, redetected, desc) in assigned {
             let Ok(est) =
@@ -213,7 +294,9 @@ impl Tracker {
             };
             let t = &mut self.tracks[ti];
             let (cand, by_prior) = t.choose_minimum(&est);
-            let quality = if cand.reprojection_px > self.opts.max_reprojection_px {
+            let quality = if t.doubtful {
+                Quality::IdentityDoubtful
+            } else if cand.reprojection_px > self.opts.max_reprojection_px {
                 Quality::HighError
             } else if est.is_ambiguous() && t.rotation.is_none() {
                 Quality::Ambiguous
@@ -239,6 +322,15 @@ impl Tracker {
                 quality,
                 redetected,
             });
+        }
+        if self.opts.guard_identities {
+            let mut corners = vec![None; self.tracks.len()];
+            for (ti, t) in self.tracks.iter().enumerate() {
+                if t.lost == 0 && markers.iter().any(|m| m.finger == t.finger) {
+                    corners[ti] = Some(t.corners);
+                }
+            }
+            self.guard.remember_directions(&self.tracks, &corners);
         }
         markers.sort_by_key(|m| m.finger);
         FrameObservation {
