@@ -353,12 +353,20 @@ pub fn run_pipeline(a: &Args, write: bool) -> anyhow::Result<Outcome> {
         let text = serde_json::to_string_pretty(&labels_at(0))? + "\n";
         super::write_output(Some(&a.output.join("frames").join("labels.json")), &text)?;
     }
-    let mut tracker = Tracker::new(told, a.marker_mm, TrackOptions::default())?;
+    // Without the identity guard: with it only about 20 of the 160 frames keep all five
+    // fingers good, and the frame selection below needs all five in a frame (at least 27
+    // such frames for the solver); solving from frames with some fingers flagged is the
+    // next step.
+    let track_opts = TrackOptions {
+        guard_identities: false,
+        ..TrackOptions::default()
+    };
+    let mut tracker = Tracker::new(told, a.marker_mm, track_opts.clone())?;
     let mut obs: Vec<FrameObservation> = Vec::with_capacity(images.len());
     for (f, img) in images.iter().enumerate() {
         if !tracker.is_initialised() {
             tracker =
-                Tracker::new(told, a.marker_mm, TrackOptions::default())?.with_labels(labels_at(f));
+                Tracker::new(told, a.marker_mm, track_opts.clone())?.with_labels(labels_at(f));
         }
         obs.push(
             tracker
