@@ -34,13 +34,15 @@
 //! `∂Q/∂Δθ_i = A_i (½ S_i e_i) B_i` and, as `e_i = cos(θ/2) + sin(θ/2) S_i` is linear in
 //! `S_i`, `∂Q/∂δ = A_i (sin(θ_i/2) ∂S_i/∂δ) B_i`; then `∂E = T_j⁻¹ ∂Q T_1`.
 
-use handsynth_dualquat::nalgebra::{DMatrix, Matrix6, Vector3};
-use handsynth_dualquat::{exp_revolute, DualQuat, Line};
+use handsynth_dualquat::nalgebra::{DMatrix, Matrix6};
+use handsynth_dualquat::{DualQuat, Line};
 use handsynth_kinematics::{Task, TreeModel};
 
 use crate::Error;
 
 mod axis;
+mod prior_rows;
+mod residual;
 
 pub use axis::Axis;
 
@@ -430,46 +432,6 @@ impl Problem {
         self.tj_inv[k][f].map(|ti| ti.inverse_unit() * self.t1[k].inverse_unit())
     }
 
-    /// The 6 residuals of branch `k` in relative frame `f`, with derivatives when `jac`.
-    pub(crate) fn block(&self, st: &State, f: usize, k: usize, jac: bool) -> Option<Block> {
-        self.block_at(&st.axes, &st.angles[f], f, k, jac, jac)
-    }
-
-    /// [`Problem::block`] at explicit axes and angles `th` of relative frame `f`; `jac`: the
-    /// angle derivatives, `axis_jac`: the axis derivatives too. The block's weight
-    /// ([`Problem::set_weights`]) is applied.
-    pub(crate) fn block_at(
-        &self,
-        axes: &[Axis],
-        th: &[f64],
-        f: usize,
-        k: usize,
-        jac: bool,
-        axis_jac: bool,
-    ) -> Option<Block> {
-        let mut b = self.unweighted_block_at(axes, th, f, k, jac, axis_jac)?;
-        if let Some(w) = self.weight(k, f) {
-            let mul = |x: &mut [f64; 6]| {
-                let y = w * handsynth_dualquat::nalgebra::Vector6::from_column_slice(x);
-                x.copy_from_slice(y.as_slice());
-            };
-            mul(&mut b.r);
-            b.jt.iter_mut().for_each(mul);
-            for c in &mut b.jl {
-                c.iter_mut().for_each(mul);
-            }
-        }
-        Some(b)
-    }
-
-    /// The weight of block `(k, f)`, `None` for the identity.
-    pub(crate) fn weight(&self, k: usize, f: usize) -> Option<&Matrix6<f64>> {
-        self.weights
-            .get(k)
-            .and_then(|b| b.get(f))
-            .and_then(Option::as_ref)
-    }
-
     /// Sets the matrix each residual block is multiplied by, `weights[branch][f]` for relative
     /// frame `f` (frame `f + 2`); empty: none.
     ///
@@ -491,120 +453,6 @@ impl Problem {
                 *x = None;
             }
         }
-    }
-
-    /// The block without its weight: residuals in mm and `ℓ`-scaled rad.
-    pub(crate) fn unweighted_block_at(
-        &self,
-        axes: &[Axis],
-        th: &[f64],
-        f: usize,
-        k: usize,
-        jac: bool,
-        axis_jac: bool,
-    ) -> Option<Block> {
-        let ti = self.tj_inv[k][f]?;
-        if !self.active[k] {
-            return None;
-        }
-        let chain = &self.chains[k];
-        let n = chain.len();
-        if !jac {
-            // The residual alone: the product, without the prefixes the derivatives need.
-            let mut e = ti;
-            for &i in chain {
-                e = e * exp_revolute(&axes[i].line(), th[i]);
-            }
-            return Some(Block {
-                r: self.residual_of(&(e * self.t1[k])),
-                jt: Vec::new(),
-                jl: Vec::new(),
-            });
-        }
-        let mut lines = Vec::with_capacity(n);
-        let mut exps = Vec::with_capacity(n);
-        for &i in chain {
-            let l = axes[i].line();
-            exps.push(exp_revolute(&l, th[i]));
-            lines.push(l);
-        }
-        let mut prefix = Vec::with_capacity(n + 1);
-        prefix.push(ti);
-        for e in &exps {
-            let last = *prefix.last().unwrap_or(&ti);
-            prefix.push(last * *e);
-        }
-        let e_full = prefix[n] * self.t1[k];
-        let sigma = if e_full.real.w < 0.0 { -1.0 } else { 1.0 };
-        let ell = self.rot_scale;
-        let rc = e_full.real.conjugate();
-        let roll = if self.ignore_roll { 0.0 } else { 1.0 };
-        let r = self.residual_of(&e_full);
-        let d_res = |de: DualQuat| -> [f64; 6] {
-            let t = (de.dual * rc + e_full.dual * de.real.conjugate()) * 2.0;
-            [
-                2.0 * ell * sigma * de.real.i,
-                2.0 * ell * sigma * de.real.j,
-                2.0 * ell * sigma * de.real.k * roll,
-                t.i,
-                t.j,
-                t.k,
-            ]
-        };
-        // The angle derivatives: `∂E/∂θ_c = ½ ŝ_c E` with `ŝ_c = P_c s_c P_c*` the joint's
-        // line carried by the prefix `P_c` (the thesis's screw in the data frame), so, with
-        // `E = r + ε d` and `ŝ_c = (l, m)`, the rotation part's derivative is `½ (w l + l × v)`
-        // (`r = (w, v)`) and the translation's `m + l × t` (`t` the translation of `E`): the
-        // same as `d_res(P_c ½ s_c exp_c S_c)` (the suffix `S_c`) without the products.
-        let (w_e, v_e) = (
-            e_full.real.w,
-            Vector3::new(e_full.real.i, e_full.real.j, e_full.real.k),
-        );
-        let t_e = e_full.translation();
-        let jt: Vec<[f64; 6]> = (0..n)
-            .map(|c| {
-                let sc = prefix[c].transform_line(&lines[c]);
-                let (l, m) = (sc.direction(), sc.moment());
-                let rot = (l * w_e + l.cross(&v_e)) * (ell * sigma);
-                let tr = m + l.cross(&t_e);
-                [rot.x, rot.y, rot.z * roll, tr.x, tr.y, tr.z]
-            })
-            .collect();
-        // The axis derivatives need the suffixes `S_c · T_1`, built from the distal end.
-        let mut jl = Vec::new();
-        if axis_jac {
-            jl = vec![[[0.0; 6]; 4]; n];
-            let mut right = self.t1[k];
-            for c in (0..n).rev() {
-                let i = chain[c];
-                if self.free[i] {
-                    let sn = (0.5 * th[i]).sin();
-                    for (a, dl) in axes[i].tangent_lines().iter().enumerate() {
-                        jl[c][a] = d_res(prefix[c] * dl.scale(sn) * right);
-                    }
-                }
-                right = exps[c] * right;
-            }
-        }
-        Some(Block { r, jt, jl })
-    }
-
-    /// The residual of a block whose error displacement (model times measured inverse) is
-    /// `e`: `2ℓσ` times the rotation's vector part (σ the sign that picks the cover nearest
-    /// the identity), then the translation `2 e_ε ẽ`.
-    fn residual_of(&self, e: &DualQuat) -> [f64; 6] {
-        let sigma = if e.real.w < 0.0 { -1.0 } else { 1.0 };
-        let s = 2.0 * self.rot_scale * sigma;
-        let tr = e.dual * e.real.conjugate() * 2.0;
-        let roll = if self.ignore_roll { 0.0 } else { 1.0 };
-        [
-            s * e.real.i,
-            s * e.real.j,
-            s * e.real.k * roll,
-            tr.i,
-            tr.j,
-            tr.k,
-        ]
     }
 
     /// Sum of squared residuals of the data (no prior), and the number of observed blocks.
@@ -651,102 +499,6 @@ impl Problem {
         }
         let n = n.max(1) as f64;
         ((t / n).sqrt(), (a / n).sqrt())
-    }
-
-    /// The residual of the prior on axis `i` (6 values) and its derivatives `[a][row]`.
-    pub(crate) fn prior_block(
-        &self,
-        st: &State,
-        prior: &Prior,
-        i: usize,
-    ) -> ([f64; 6], [[f64; 6]; 4]) {
-        let w = (prior.weight * (self.n_frames - 1) as f64).sqrt();
-        let a = &st.axes[i];
-        let r0 = &prior.axes[i];
-        let sgn = if a.dir.dot(&r0.dir) < 0.0 { -1.0 } else { 1.0 };
-        let ell = self.rot_scale;
-        let ds = a.dir * sgn - r0.dir;
-        let proj = |x: Vector3<f64>| x - r0.dir * r0.dir.dot(&x);
-        let dp = proj(a.point - r0.point);
-        let r = [
-            w * ell * ds.x,
-            w * ell * ds.y,
-            w * ell * ds.z,
-            w * dp.x,
-            w * dp.y,
-            w * dp.z,
-        ];
-        let (u, v) = a.tangent();
-        let s = a.dir;
-        let rot = |e: Vector3<f64>| {
-            let d = e.cross(&s) * (sgn * w * ell);
-            [d.x, d.y, d.z, 0.0, 0.0, 0.0]
-        };
-        let mv = |e: Vector3<f64>| {
-            let d = proj(e) * w;
-            [0.0, 0.0, 0.0, d.x, d.y, d.z]
-        };
-        (r, [rot(u), rot(v), mv(u), mv(v)])
-    }
-
-    /// The rows of `prior` when it is an active Gaussian prior ([`Prior::gaussian`]); `None`
-    /// for no prior, a weight of 0 or the plain pull ([`Problem::prior_block`]).
-    pub(crate) fn gaussian_rows(
-        &self,
-        st: &State,
-        prior: Option<&Prior>,
-    ) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
-        let p = prior.filter(|p| p.weight > 0.0)?;
-        Some(self.gaussian_prior_rows(st, p, p.root.as_deref()?))
-    }
-
-    /// The Gaussian prior's rows `R Δ` ([`Prior::gaussian`]) and their derivatives by the
-    /// free axes' parameters (per row, `n_global()` values; zero for the offsets).
-    pub(crate) fn gaussian_prior_rows(
-        &self,
-        st: &State,
-        prior: &Prior,
-        root: &DMatrix<f64>,
-    ) -> (Vec<f64>, Vec<Vec<f64>>) {
-        let r = self.n_joints();
-        let nl = self.n_global();
-        let mut delta = vec![0.0; 4 * r];
-        // Per joint, ∂Δ/∂δ_a (rows: the 4 coordinates).
-        let mut dd = vec![[[0.0; 4]; 4]; r];
-        for i in 0..r {
-            let (a, c) = (&st.axes[i], &prior.axes[i]);
-            // The position is that of the line's point nearest the reference anchor, so that
-            // Δ depends on the line only, not on where its own anchor sits along it.
-            let t = a.dir.dot(&(c.point - a.point));
-            let foot = a.point + a.dir * t;
-            delta[4 * i..4 * i + 4].copy_from_slice(&c.tangent_delta(&a.dir, &foot));
-            let (u0, v0) = c.tangent();
-            let sgn = if a.dir.dot(&c.dir) < 0.0 { -1.0 } else { 1.0 };
-            let (u, v) = a.tangent();
-            for (x, e) in [u, v].iter().enumerate() {
-                let ds = e.cross(&a.dir);
-                dd[i][0][x] = sgn * ds.dot(&u0);
-                dd[i][1][x] = sgn * ds.dot(&v0);
-                let dfoot = ds * t + a.dir * ds.dot(&(c.point - a.point));
-                dd[i][2][x] = dfoot.dot(&u0);
-                dd[i][3][x] = dfoot.dot(&v0);
-                dd[i][2][2 + x] = e.dot(&u0);
-                dd[i][3][2 + x] = e.dot(&v0);
-            }
-        }
-        let rows = root.nrows();
-        let mut res = vec![0.0; rows];
-        let mut jac = vec![vec![0.0; nl]; rows];
-        for q in 0..rows {
-            res[q] = (0..4 * r).map(|k| root[(q, k)] * delta[k]).sum();
-            for i in 0..r {
-                let Some(ac) = self.axis_col[i] else { continue };
-                for x in 0..4 {
-                    jac[q][4 * ac + x] = (0..4).map(|k| root[(q, 4 * i + k)] * dd[i][k][x]).sum();
-                }
-            }
-        }
-        (res, jac)
     }
 
     /// Total cost `½ Σ r²` including the prior.
