@@ -240,16 +240,7 @@ pub fn track(
             images.display()
         )));
     }
-    let names: Vec<String> = seq
-        .paths()
-        .iter()
-        .map(|p| {
-            p.file_name().map_or_else(
-                || p.display().to_string(),
-                |n| n.to_string_lossy().into_owned(),
-            )
-        })
-        .collect();
+    let names = seq.file_names();
     let keep: Vec<usize> = match select {
         Some(max_frames) => select_frames(
             &frames,

@@ -113,6 +113,20 @@ impl ImageSequence {
         &self.paths
     }
 
+    /// Each frame's file name (the whole path where it has none), as written in the
+    /// observations and labels files.
+    pub fn file_names(&self) -> Vec<String> {
+        self.paths
+            .iter()
+            .map(|p| {
+                p.file_name().map_or_else(
+                    || p.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                )
+            })
+            .collect()
+    }
+
     /// Decodes frame `index` to grey; an undecodable file is an [`Error::Frame`] naming it.
     /// Panics when `index >= len()` (a caller bug).
     #[track_caller]

@@ -150,16 +150,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.images.display()
         );
     }
-    let names: Vec<String> = seq
-        .paths()
-        .iter()
-        .map(|p| {
-            p.file_name().map_or_else(
-                || p.display().to_string(),
-                |n| n.to_string_lossy().into_owned(),
-            )
-        })
-        .collect();
+    let names = seq.file_names();
     if let Some(path) = &a.observations {
         let all: Vec<ObsJson> = frames
             .iter()
