@@ -1,12 +1,44 @@
 //! The command line of `handsynth solve` (`-S lm`).
+//!
+//! Every field that is a solve option is named as the option is in the library
+//! ([`handsynth_synth::OPTION_KEYS`]; `serde(rename)` where the flag's name differs) and is
+//! serialised onto the library's defaults ([`super::options`]): a new option is one field
+//! here. Fields that are not options, or need reading first, are `serde(skip)`.
 
+use std::fmt;
 use std::path::PathBuf;
+use std::str::FromStr;
 
 use clap::builder::PossibleValuesParser;
 use handsynth_synth::{JacobianMode, LinearSolver};
+use serde::Serialize;
+
+/// A finite number on the command line: clap refuses NaN and infinities as a usage error
+/// before any work; serialised as the plain number.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct Num(pub f64);
+
+impl FromStr for Num {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(Self(x)),
+            Ok(_) => Err("not a finite number".into()),
+            Err(e) => Err(e.to_string()),
+        }
+    }
+}
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.0.fmt(f)
+    }
+}
 
 /// Fit the joint axes of the hand model to measured nail poses.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Serialize)]
 #[command(
     long_about = "Reads DATA (a handsynth.task/1 JSON file or a thesis-format folder) and fits \
 the joint axes of the initial model (the nominal hand, or --init FILE) to the relative nail \
@@ -60,15 +92,19 @@ EXIT STATUS:\n    0 solved, 1 bad data, too few frames or failure, 2 bad command
 pub struct Args {
     /// Task JSON or thesis-format folder.
     #[arg(value_name = "DATA")]
+    #[serde(skip)]
     pub data: PathBuf,
     /// Output folder.
     #[arg(short = 'o', long = "output")]
+    #[serde(skip)]
     pub out: PathBuf,
     /// Solver: lm (this page) or ga (`solve -S ga -h`).
     #[arg(short = 'S', long = "solver", default_value = "lm")]
+    #[serde(skip)]
     pub solver: String,
     /// Initial model (model JSON or URDF); default the nominal hand.
     #[arg(short = 'i', long = "init", value_name = "FILE")]
+    #[serde(skip)]
     pub init: Option<PathBuf>,
     /// Fingers to solve, comma separated (default: all in DATA).
     #[arg(
@@ -77,9 +113,11 @@ pub struct Args {
         value_delimiter = ',',
         value_name = "F,..."
     )]
+    #[serde(skip)]
     pub finger: Vec<String>,
     /// Number of common joints expected in the model (checked).
     #[arg(short = 'c', long = "common", hide_short_help = true)]
+    #[serde(skip)]
     pub common: Option<usize>,
     /// Stages before the joint solve, e.g. `index,middle;third`.
     ///
@@ -87,12 +125,14 @@ pub struct Args {
     /// `index,middle;third`: each stage fits only its fingers' joints, then the joint solve
     /// fits them all.
     #[arg(short = 's', long = "step", hide_short_help = true)]
+    #[serde(skip)]
     pub step: Option<String>,
     /// LM tolerance (thesis -t).
     #[arg(short = 't', long = "tolerance", value_name = "TOL")]
-    pub tolerance: Option<f64>,
+    pub tolerance: Option<Num>,
     /// LM iteration limit per run (thesis -I).
     #[arg(short = 'I', long = "iterate", value_name = "N")]
+    #[serde(rename = "max_iterations")]
     pub iterate: Option<usize>,
     /// Jacobian: analytic or fd (finite differences, with --linear dense only).
     #[arg(
@@ -122,6 +162,7 @@ pub struct Args {
     /// 0.92,1.08,0.85,1.15; "none": no such attempts; noisy data never fit exactly, so there
     /// they always run).
     #[arg(long, value_name = "S,...|none", hide_short_help = true)]
+    #[serde(skip)]
     pub restart_scales: Option<String>,
     /// Prior weights of the LM runs in turn (default 1,0.1,0.01,0.001,0.0001,0).
     ///
@@ -129,7 +170,8 @@ pub struct Args {
     /// (comma list; default 1,0.1,0.01,0.001,0.0001,0). convergence.png marks where each
     /// run starts and its weight.
     #[arg(long = "prior", value_delimiter = ',', value_name = "W,...")]
-    pub prior: Vec<f64>,
+    #[serde(rename = "prior_schedule")]
+    pub prior: Vec<Num>,
     /// The prior runs pull every axis toward its initial line alike, instead of by the
     /// Gaussian prior of `--variability` (how a subject's hand differs from the initial
     /// model); at the minimal number of frames the exact fit nearest in plain axis distance
@@ -139,18 +181,19 @@ pub struct Args {
     /// The pose noise (mm) that the variability prior stands for at weight 1 of `--prior`
     /// (at weight w: MM·√w; default 1).
     #[arg(long, value_name = "MM", hide_short_help = true)]
-    pub prior_sigma: Option<f64>,
+    pub prior_sigma: Option<Num>,
     /// Inner iterations: after every LM step each frame's angles are re-optimised with the
     /// axes held, by up to this many damped Gauss-Newton steps (0: off; default 10).
     #[arg(long, hide_short_help = true)]
+    #[serde(rename = "inner_iterations")]
     pub inner: Option<usize>,
     /// Weight of the joint-range penalty on the absolute angles implied by the relative ones
     /// (mm² per rad²; 0: off; default 100).
     #[arg(long, hide_short_help = true)]
-    pub range_weight: Option<f64>,
+    pub range_weight: Option<Num>,
     /// Slack added at both ends of every joint range before the penalty applies, rad.
     #[arg(long, hide_short_help = true)]
-    pub range_slack: Option<f64>,
+    pub range_slack: Option<Num>,
     /// Basin hopping over the angles when the final fit is not exact: random starting
     /// points per frame for re-solving every frame's angles with the axes held (0: off;
     /// default 16).
@@ -169,7 +212,7 @@ pub struct Args {
         value_name = "X,...",
         hide_short_help = true
     )]
-    pub hop_sizes: Vec<f64>,
+    pub hop_sizes: Vec<Num>,
     /// Plateau stop of the runs: a run ends when its cost fell by less than REDUCTION
     /// (relative) over its last WINDOW iterations (0,0: off; default 10,0.001; runs that
     /// finish a near-exact fit never use it).
@@ -179,6 +222,7 @@ pub struct Args {
         value_name = "WINDOW,REDUCTION",
         hide_short_help = true
     )]
+    #[serde(skip)]
     pub plateau: Vec<f64>,
     /// Plateau stop of the runs with the prior on (0,0: off; default 10,0.001 as
     /// --plateau; 3,0.01 is faster, measured to recover fewer subjects): they only steer
@@ -189,25 +233,29 @@ pub struct Args {
         value_name = "WINDOW,REDUCTION",
         hide_short_help = true
     )]
+    #[serde(skip)]
     pub prior_plateau: Vec<f64>,
     /// Smallest factor by which an accepted LM step lowers the damping (Nielsen's rule
     /// λ·max(X, 1 − (2ρ − 1)³)), in (0, 1); default 1/3. Measured: 0.1 with --prior
     /// 1,0.01,0.0001,0 is faster at 50 frames (1.55x lower total time over 20 subjects, all
     /// recovered) but recovers fewer subjects near the minimal number of frames.
     #[arg(long, value_name = "X", hide_short_help = true)]
-    pub lambda_decrease: Option<f64>,
+    pub lambda_decrease: Option<Num>,
     /// Angle re-solves of the basin hopping start every joint of a frame from the same
     /// random point, instead of each finger's own joints from each point with the wrist
     /// held (the best start of each finger kept independently; the default).
     #[arg(long, hide_short_help = true)]
+    #[serde(skip)]
     pub whole_frame_starts: bool,
     /// At the minimal number of frames, stop at the first exact fit instead of running every
     /// attempt and returning the exact fit nearest the initial model.
     #[arg(long, hide_short_help = true)]
+    #[serde(skip)]
     pub first_exact: bool,
     /// At the minimal number of frames, run the attempts with the shaped pull only, not a
     /// second time with the plain pull (about half the time, fewer subjects recovered).
     #[arg(long, hide_short_help = true)]
+    #[serde(skip)]
     pub shaped_pull_only: bool,
     /// Noise experiment (App. A): axis direction noise, rad.
     ///
@@ -219,6 +267,7 @@ pub struct Args {
         default_value_t = 0.0,
         value_name = "RAD"
     )]
+    #[serde(skip)]
     pub noise_rot: f64,
     /// Noise experiment: axis position noise, mm.
     ///
@@ -229,6 +278,7 @@ pub struct Args {
         default_value_t = 0.0,
         value_name = "MM"
     )]
+    #[serde(skip)]
     pub noise_trans: f64,
     /// Noise experiment: joint angle noise, rad.
     ///
@@ -239,6 +289,7 @@ pub struct Args {
         default_value_t = 0.0,
         value_name = "RAD"
     )]
+    #[serde(skip)]
     pub noise_angle: f64,
     /// Noise experiment: runs per noise level.
     ///
@@ -249,16 +300,18 @@ pub struct Args {
         default_value_t = 10,
         value_name = "N"
     )]
+    #[serde(skip)]
     pub repetitions: usize,
     /// App. A: noise levels; level l of L uses the sigmas scaled by l/L.
     #[arg(long = "noise-levels", default_value_t = 5, hide_short_help = true)]
+    #[serde(skip)]
     pub noise_levels: usize,
     /// Seed of the restarts and of the noise experiments.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub seed: u64,
     /// Characteristic length weighing rotation against position errors, mm.
-    #[arg(long, default_value_t = 50.0, hide_short_help = true)]
-    pub rot_scale: f64,
+    #[arg(long, default_value_t = Num(50.0), hide_short_help = true)]
+    pub rot_scale: Num,
     /// Write the maximum a posteriori fit (noisy data).
     ///
     /// For noisy data: after the fit, fit again under a Gaussian prior of how hands vary
@@ -280,12 +333,13 @@ pub struct Args {
         value_name = "LEN,TILT,OFFSET[,ANGLE,BASE_ROT,BASE_MM]",
         hide_short_help = true
     )]
+    #[serde(skip)]
     pub variability: Vec<f64>,
     /// Pose noise of the data, mm per translation component (the rotation's: this / ℓ,
     /// `--rot-scale`), for the predicted standard deviations and `--posterior`; default:
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
-    pub pose_noise: Option<f64>,
+    pub pose_noise: Option<Num>,
     /// Which frame the poses are in, whatever the input format says: auto (default) takes
     /// the identity base or the estimated one, whichever initialisation fits better (data
     /// in a camera's or any other frame get the estimate); camera always estimates the base
@@ -313,11 +367,11 @@ pub struct Args {
     pub robust_loss: String,
     /// Scale of the robust loss, standard deviations of a pose residual.
     #[arg(long, value_name = "A", hide_short_help = true)]
-    pub robust_scale: Option<f64>,
+    pub robust_scale: Option<Num>,
     /// False-alarm probability of the per-pose outlier test (a clean pose is listed with
     /// this probability).
     #[arg(long, value_name = "P", hide_short_help = true)]
-    pub outlier_level: Option<f64>,
+    pub outlier_level: Option<Num>,
     /// Folds of the held-out validation over frames: the least-squares fit, the maximum a
     /// posteriori fit (--posterior) and the initial model are each refitted without every
     /// K-th frame and scored by how well they predict those frames' nail poses (summary.json
@@ -328,12 +382,13 @@ pub struct Args {
     /// Wall-clock limit of the whole solve, s: then it stops with the best result so far
     /// written and a note (exit status 0; 130 is kept for Ctrl-C and SIGTERM).
     #[arg(long, value_name = "S", hide_short_help = true)]
-    pub max_seconds: Option<f64>,
+    pub max_seconds: Option<Num>,
     /// True model or task, to report axis errors against.
     ///
     /// Ground truth to report errors against: a model (JSON/URDF, in the data's frame, its
     /// reference configuration = frame 1), or a task JSON with a truth (its truth at that
     /// task's first frame: the same data's); default: DATA's embedded truth, if any.
     #[arg(long, value_name = "FILE")]
+    #[serde(skip)]
     pub truth: Option<PathBuf>,
 }

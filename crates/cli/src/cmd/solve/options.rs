@@ -4,8 +4,8 @@
 //! by their flags.
 
 use anyhow::{anyhow, bail};
-use handsynth_synth::{finite_number, SolveOptions};
-use serde_json::{Map, Value};
+use handsynth_synth::SolveOptions;
+use serde_json::Value;
 
 use super::Args;
 
@@ -27,49 +27,19 @@ const FLAGS: &[(&str, &str)] = &[
 /// The options of the solve: the library's defaults with every option given on the command
 /// line, checked.
 pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
-    let mut m = Map::new();
-    let num = |m: &mut Map<String, Value>, key: &str, x: f64| -> anyhow::Result<()> {
-        let v = finite_number(key, x).map_err(|e| anyhow!(flag_names(&e.to_string())))?;
-        m.insert(key.to_string(), v);
-        Ok(())
+    // The option fields of `Args` under their option names; a flag not given (none, false,
+    // an empty list) leaves the library's default.
+    let Value::Object(mut m) = serde_json::to_value(a)? else {
+        bail!("the solve flags did not serialise to a map");
     };
+    m.retain(|_, v| {
+        !(v.is_null() || *v == Value::Bool(false) || v.as_array().is_some_and(Vec::is_empty))
+    });
     let mut put = |key: &str, v: Value| {
         m.insert(key.to_string(), v);
     };
-    put("seed", a.seed.into());
-    put("jacobian", a.jacobian.clone().into());
-    put("linear", a.linear.clone().into());
-    put("pose_frame", a.pose_frame.clone().into());
-    put("robust_loss", a.robust_loss.clone().into());
-    if let Some(i) = a.iterate {
-        put("max_iterations", i.into());
-    }
     if let Some(v) = &a.restart_scales {
         put("restart_scales", restart_scales_arg(v)?.into());
-    }
-    if let Some(k) = a.holdout_folds {
-        put("holdout_folds", k.into());
-    }
-    if let Some(r) = a.restarts {
-        put("restarts", r.into());
-    }
-    if !a.prior.is_empty() {
-        put("prior_schedule", a.prior.clone().into());
-    }
-    if let Some(i) = a.inner {
-        put("inner_iterations", i.into());
-    }
-    if a.geodesic {
-        put("geodesic", true.into());
-    }
-    if let Some(n) = a.angle_starts {
-        put("angle_starts", n.into());
-    }
-    if let Some(n) = a.axis_hops {
-        put("axis_hops", n.into());
-    }
-    if !a.hop_sizes.is_empty() {
-        put("hop_sizes", a.hop_sizes.clone().into());
     }
     if let Some((w, r)) = plateau_arg("--plateau", &a.plateau)? {
         put("plateau_window", w.into());
@@ -79,14 +49,8 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
         put("prior_plateau_window", w.into());
         put("prior_plateau_reduction", r.into());
     }
-    if a.plain_prior {
-        put("plain_prior", true.into());
-    }
     if !a.variability.is_empty() {
         put("variability", variability_rad(&a.variability).into());
-    }
-    if a.posterior {
-        put("posterior", true.into());
     }
     if a.whole_frame_starts {
         put("per_branch_starts", false.into());
@@ -104,22 +68,6 @@ pub(super) fn solve_options(a: &Args) -> anyhow::Result<SolveOptions> {
             .map(|x| x.split(',').map(|b| b.trim().to_string()).collect())
             .collect();
         put("stages", serde_json::to_value(stages)?);
-    }
-    num(&mut m, "rot_scale", a.rot_scale)?;
-    for (key, x) in [
-        ("tolerance", a.tolerance),
-        ("range_weight", a.range_weight),
-        ("range_slack", a.range_slack),
-        ("lambda_decrease", a.lambda_decrease),
-        ("pose_noise", a.pose_noise),
-        ("prior_sigma", a.prior_sigma),
-        ("max_seconds", a.max_seconds),
-        ("robust_scale", a.robust_scale),
-        ("outlier_level", a.outlier_level),
-    ] {
-        if let Some(x) = x {
-            num(&mut m, key, x)?;
-        }
     }
     SolveOptions::from_keys(&m).map_err(|e| anyhow!(flag_names(&e.to_string())))
 }
