@@ -10,42 +10,36 @@ pub(super) fn run_ga(
     out: &Path,
     truth_axes: &[Line],
 ) -> anyhow::Result<(Vec<AxisRow>, crate::cmd::solve_ga::GaResult)> {
-    use clap::Parser as _;
-    let path = |p: &Path| p.to_string_lossy().into_owned();
-    let mut argv: Vec<String> = [
-        "solve",
-        "-S",
-        "ga",
-        &path(data),
-        "-o",
-        &path(out),
-        "--init",
-        "nominal",
-        "--solutions",
-        "1",
-        "--seed",
-        &a.seed.to_string(),
-        "-T",
-        &a.ga_time,
+    use crate::cmd::solve_ga::{execute_run, GaRun};
+    use handsynth_synth::ga::HybridOptions;
+    let d = HybridOptions::default();
+    let run = GaRun {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        finger: Vec::new(),
+        init: "nominal".into(),
+        common: None,
+        checkpoint: None,
         // A rerun of the demo starts the search afresh over the last one's checkpoint.
-        "--overwrite",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    for (flag, v) in [
-        ("-g", a.ga_generations.map(|v| v.to_string())),
-        ("-p", a.ga_population.map(|v| v.to_string())),
-        ("-A", a.ga_islands.map(|v| v.to_string())),
-    ] {
-        if let Some(v) = v {
-            argv.push(flag.to_string());
-            argv.push(v);
-        }
-    }
-    let ga_args = crate::cmd::solve_ga::Args::try_parse_from(&argv)
-        .map_err(|e| anyhow::anyhow!("invalid GA options (--ga-*): {e}"))?;
-    let g = crate::cmd::solve_ga::execute(&ga_args).context("the GA search failed")?;
+        overwrite: true,
+        truth: None,
+        options: HybridOptions {
+            ga: handsynth_synth::ga::GaOptions {
+                seed: a.seed,
+                time_limit: Some(a.ga_time),
+                generations: a.ga_generations.unwrap_or(d.ga.generations),
+                population: a.ga_population.unwrap_or(d.ga.population),
+                islands: a.ga_islands.unwrap_or(d.ga.islands),
+                ..d.ga
+            },
+            solutions: 1,
+            ..d
+        },
+    };
+    run.options
+        .validate()
+        .context("invalid GA options (--ga-*)")?;
+    let g = execute_run(&run).context("the GA search failed")?;
     if g.names.len() != truth_axes.len() {
         bail!(
             "the GA's model has {} joints, the subject {}",

@@ -129,8 +129,14 @@ pub struct Args {
     #[arg(long)]
     pub ga: bool,
     /// GA time limit, as `solve -S ga -T`: `90s`, `10m`, `2h`, or hours.
-    #[arg(long, value_name = "T", default_value = "60s", requires = "ga")]
-    pub ga_time: String,
+    #[arg(
+        long,
+        value_name = "T",
+        default_value = "60s",
+        requires = "ga",
+        value_parser = crate::cmd::solve_ga::parse_duration
+    )]
+    pub ga_time: std::time::Duration,
     /// GA generation limit (default: that of `solve -S ga`).
     #[arg(long, value_name = "N", requires = "ga", hide_short_help = true)]
     pub ga_generations: Option<u64>,

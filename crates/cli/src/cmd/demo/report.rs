@@ -86,8 +86,8 @@ poses here are off the truth by a median {pe0:.2} deg and {pe1:.2} mm, with shar
 errors (and, in this rendering, nails that overlap and get swapped: the renderer draws no \
 occlusion), and the demo's least-squares fit bends the hand to them. <b>At present the demo's \
 fit from tracked poses is not a reliable personalised model: expect it to be worse than the \
-nominal hand.</b> Robust synthesis that is never worse than the nominal hand is issue 22's \
-work; tracking that does not swap nails, issue 21's.</p>\n",
+nominal hand.</b> Neither a synthesis that is never worse than the nominal hand on such poses \
+nor a tracker that never passes a swapped nail on exists yet.</p>\n",
         verdict = if worse {
             "The fit is WORSE than the nominal hand it started from."
         } else {

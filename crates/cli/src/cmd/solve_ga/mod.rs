@@ -285,7 +285,7 @@ the thesis's GA mutation rate -m is --mutation here"
 }
 
 /// `90s`, `10m`, `2h`, or a bare number of hours (the thesis's `-T`).
-fn parse_duration(s: &str) -> Result<Duration, String> {
+pub(crate) fn parse_duration(s: &str) -> Result<Duration, String> {
     let s = s.trim();
     let (num, mult) = match s.chars().last() {
         Some('s') => (&s[..s.len() - 1], 1.0),
@@ -331,12 +331,61 @@ pub fn run_from(argv: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// One GA run's inputs, whichever front-end gives them: `handsynth solve -S ga` reads them
+/// from its command line ([`Args::run`]); `handsynth demo --ga` sets them on the library's
+/// defaults ([`HybridOptions::default`]).
+#[derive(Clone, Debug)]
+pub struct GaRun {
+    /// Task JSON or thesis-format folder.
+    pub data: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Fingers of the data to fit (all when empty).
+    pub finger: Vec<String>,
+    /// The start: `random`, `nominal` or a model file.
+    pub init: String,
+    /// Number of common joints expected in the model (checked).
+    pub common: Option<usize>,
+    /// The checkpoint file; `None`: `OUT/checkpoint.json`.
+    pub checkpoint: Option<PathBuf>,
+    /// A fresh run may replace an earlier run's checkpoint.
+    pub overwrite: bool,
+    /// True model or task to report the solutions' errors against.
+    pub truth: Option<PathBuf>,
+    /// The search (its `checkpoint` is set from [`GaRun::checkpoint`]; `resume` continues
+    /// the checkpoint's run).
+    pub options: HybridOptions,
+}
+
+impl Args {
+    /// The run this command line asks for.
+    pub fn run(&self) -> GaRun {
+        GaRun {
+            data: self.data.clone(),
+            out: self.out.clone(),
+            finger: self.finger.clone(),
+            init: self.init.clone(),
+            common: self.common,
+            checkpoint: self.checkpoint.clone(),
+            overwrite: self.overwrite,
+            truth: self.truth.clone(),
+            options: hybrid_options(self),
+        }
+    }
+}
+
 /// `handsynth solve -S ga` with parsed arguments: searches, writes every output into
-/// `a.out` and prints the summary. `handsynth demo --ga` calls it too.
+/// `a.out` and prints the summary.
 pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     if a.solver != "ga" {
         bail!("-S {}: expected ga", a.solver);
     }
+    execute_run(&a.run())
+}
+
+/// Runs the GA search `a` describes: searches, writes every output into `a.out` and prints
+/// the summary.
+pub fn execute_run(a: &GaRun) -> anyhow::Result<GaResult> {
     // A missing or unreadable DATA is named as such, not as bad data.
     if let Err(e) = std::fs::symlink_metadata(&a.data) {
         bail!("cannot read {}: {e}", a.data.display());
@@ -363,7 +412,11 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         .checkpoint
         .clone()
         .unwrap_or_else(|| a.out.join("checkpoint.json"));
-    let opts = hybrid_options(a, ck.clone());
+    let opts = HybridOptions {
+        checkpoint: Some(ck.clone()),
+        ..a.options.clone()
+    };
+    let resume_run = opts.resume;
     let hybrid = HybridProblem::new(&task, &init, &opts).map_err(|e| {
         let data = a.data.display();
         let what = match e.stage {
@@ -380,14 +433,14 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
         .context("invalid GA options on the command line")?;
     // OUT and the checkpoint are checked before any search (the LM seed included).
     let out_dir = super::OutDir::prepare(&a.out)?;
-    if !a.resume && ck.exists() && !a.overwrite {
+    if !resume_run && ck.exists() && !a.overwrite {
         bail!(
             "{}: a checkpoint of an earlier run is there; --resume continues that run, \
 --overwrite starts a new one and replaces it",
             ck.display()
         );
     }
-    let resume = if a.resume {
+    let resume = if resume_run {
         Some(GaState::load(&ck).with_context(|| format!("cannot resume from {}", ck.display()))?)
     } else {
         None
@@ -404,7 +457,7 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     bar.finish_and_clear();
     // Every result goes into the staging folder, moved into place as a whole; the final
     // checkpoint, when it lives in OUT, goes with them.
-    let staged = Args {
+    let staged = GaRun {
         out: out_dir.path().to_path_buf(),
         ..a.clone()
     };
@@ -424,8 +477,8 @@ pub fn execute(a: &Args) -> anyhow::Result<GaResult> {
     Ok(result)
 }
 
-/// The hybrid GA's options of the command line (the checkpoint file `ck` resolved).
-fn hybrid_options(a: &Args, ck: PathBuf) -> HybridOptions {
+/// The hybrid GA's options of the command line (the checkpoint file set by the run).
+fn hybrid_options(a: &Args) -> HybridOptions {
     let d = HybridOptions::default();
     let ga = GaOptions {
         population: a.popsize,
@@ -462,7 +515,7 @@ fn hybrid_options(a: &Args, ck: PathBuf) -> HybridOptions {
         rot_scale: a.rot_scale,
         solutions: a.solutions,
         lm_seed: !a.no_lm_seed,
-        checkpoint: Some(ck),
+        checkpoint: None,
         resume: a.resume,
         threads: a.threads.unwrap_or(0),
         ..d

@@ -11,7 +11,7 @@ use handsynth_synth::ga::{GaOptions, GaState, HybridOutcome, HybridProblem};
 use handsynth_synth::quality::axis_errors;
 use serde::Serialize;
 
-use super::Args;
+use super::GaRun;
 use crate::cmd;
 
 #[derive(Serialize)]
@@ -70,7 +70,7 @@ pub struct GaResult {
 
 /// Writes every result of a run into `a.out` and returns the summary text.
 pub(super) fn write_outputs(
-    a: &Args,
+    a: &GaRun,
     task: &Task,
     original: &Task,
     hybrid: &HybridProblem<'_>,
@@ -148,7 +148,7 @@ pub(super) fn write_outputs(
                 .as_ref()
                 .map(|e| e.iter().map(|x| x.position).fold(0.0, f64::max)),
         });
-        if i < a.solutions {
+        if i < a.options.solutions {
             let m = &s.solution.model;
             let stem = sol_dir.join(format!("solution_{:02}", i + 1));
             cmd::write_atomic(
@@ -195,7 +195,7 @@ pub(super) fn write_outputs(
         st.options.target_fitness
     );
     let _ = writeln!(s, "{} distinct exact solution(s)", st.archive.len());
-    for r in summary.solutions.iter().take(a.solutions.max(1)) {
+    for r in summary.solutions.iter().take(a.options.solutions.max(1)) {
         let _ = write!(
             s,
             "  #{}: error {:.2e}; from the nominal hand {:.1} deg / {:.1} mm RMS",
