@@ -2,7 +2,7 @@
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -153,24 +153,78 @@ fn migrate(state: &mut GaState) {
     }
 }
 
-fn initial_state<P: GaProblem + ?Sized>(p: &P, o: &GaOptions) -> GaState {
-    let jobs: Vec<(usize, usize)> = (0..o.islands)
-        .flat_map(|i| (0..o.population).map(move |k| (i, k)))
-        .collect();
-    let inds: Vec<Individual> = jobs
-        .par_iter()
-        .map(|&(i, k)| {
-            let mut rng = stream(o.seed, 0, i as u64, PURPOSE_INIT, k as u64);
+/// The initial population of island `island` (generation 0), scored and sorted by error.
+///
+/// One of the per-island steps that [`run`] is made of (with [`breed_island`],
+/// [`start_state`] and [`end_generation`]): a front-end that keeps each island elsewhere (a
+/// process, a machine) and calls them in the same order gets the same run bit for bit. An
+/// island depends only on `(problem, options, island)`; the individuals are scored in
+/// parallel on the current rayon pool.
+pub fn init_island<P: GaProblem + ?Sized>(p: &P, o: &GaOptions, island: usize) -> Vec<Individual> {
+    let mut isl: Vec<Individual> = (0..o.population)
+        .into_par_iter()
+        .map(|k| {
+            let mut rng = stream(o.seed, 0, island as u64, PURPOSE_INIT, k as u64);
             let x = p
-                .initial_individual(i, k)
+                .initial_individual(island, k)
                 .unwrap_or_else(|| p.random_individual(&mut rng));
             evaluate(p, o, x)
         })
         .collect();
-    let mut islands: Vec<Vec<Individual>> = inds.chunks(o.population).map(|c| c.to_vec()).collect();
-    for isl in &mut islands {
-        sort_population(isl);
+    sort_population(&mut isl);
+    isl
+}
+
+/// Breeds island `island` into its population of generation `generation` (the state's
+/// generation + 1): selection, crossover and mutation (or differential evolution) from the
+/// island's own random stream, the children scored in parallel on the current rayon pool,
+/// sorted by error. Depends only on `(problem, options, generation, island, isl)`; the
+/// migration between islands is [`end_generation`]'s.
+pub fn breed_island<P: GaProblem + ?Sized>(
+    p: &P,
+    o: &GaOptions,
+    generation: u64,
+    island: usize,
+    isl: &mut Vec<Individual>,
+) {
+    let chromosomes = p.chromosomes();
+    let mut rng = stream(o.seed, generation, island as u64, PURPOSE_BREED, 0);
+    match o.variant {
+        Variant::Genetic => {
+            let children = breed_genetic(p, o, isl, &chromosomes, &mut rng);
+            let mut next: Vec<Individual> = children
+                .into_par_iter()
+                .map(|c| match c {
+                    Child::Keep(ind) => ind,
+                    Child::Eval(x) => evaluate(p, o, x),
+                })
+                .collect();
+            sort_population(&mut next);
+            *isl = next;
+        }
+        Variant::Differential => {
+            let trials = breed_differential(o, isl, &chromosomes, &mut rng);
+            let evaluated: Vec<Individual> =
+                trials.into_par_iter().map(|x| evaluate(p, o, x)).collect();
+            for (cur, t) in isl.iter_mut().zip(evaluated) {
+                if t.error <= cur.error {
+                    *cur = t;
+                }
+            }
+            sort_population(isl);
+        }
     }
+}
+
+/// The state of a fresh run from its initial islands (island `i` from [`init_island`] with
+/// `i`): the best, the archive and the first history entry (generation 0), `elapsed_secs`
+/// seconds into the run.
+pub fn start_state<P: GaProblem + ?Sized>(
+    p: &P,
+    o: &GaOptions,
+    islands: Vec<Vec<Individual>>,
+    elapsed_secs: f64,
+) -> GaState {
     let best = islands
         .iter()
         .filter_map(|i| i.first())
@@ -180,7 +234,7 @@ fn initial_state<P: GaProblem + ?Sized>(p: &P, o: &GaOptions) -> GaState {
             x: vec![0.0; p.dim()],
             error: f64::MAX,
         });
-    GaState {
+    let mut s = GaState {
         schema: CHECKPOINT_SCHEMA.to_string(),
         options: o.clone(),
         dim: p.dim(),
@@ -190,43 +244,75 @@ fn initial_state<P: GaProblem + ?Sized>(p: &P, o: &GaOptions) -> GaState {
         history: Vec::new(),
         archive: Archive::default(),
         elapsed_secs: 0.0,
-    }
+    };
+    update_best_and_archive(p, &mut s);
+    s.elapsed_secs = elapsed_secs;
+    let st = stats(&s);
+    s.history.push(st);
+    s
 }
 
-fn next_generation<P: GaProblem + ?Sized>(p: &P, state: &mut GaState) {
-    let o = state.options.clone();
-    let chromosomes = p.chromosomes();
-    let g = state.generation + 1;
-    for (i, isl) in state.islands.iter_mut().enumerate() {
-        let mut rng = stream(o.seed, g, i as u64, PURPOSE_BREED, 0);
-        match o.variant {
-            Variant::Genetic => {
-                let children = breed_genetic(p, &o, isl, &chromosomes, &mut rng);
-                let mut next: Vec<Individual> = children
-                    .into_par_iter()
-                    .map(|c| match c {
-                        Child::Keep(ind) => ind,
-                        Child::Eval(x) => evaluate(p, &o, x),
-                    })
-                    .collect();
-                sort_population(&mut next);
-                *isl = next;
-            }
-            Variant::Differential => {
-                let trials = breed_differential(&o, isl, &chromosomes, &mut rng);
-                let evaluated: Vec<Individual> =
-                    trials.into_par_iter().map(|x| evaluate(p, &o, x)).collect();
-                for (cur, t) in isl.iter_mut().zip(evaluated) {
-                    if t.error <= cur.error {
-                        *cur = t;
-                    }
-                }
-                sort_population(isl);
-            }
+/// Ends a generation whose islands were each bred by [`breed_island`] (in `state.islands`):
+/// counts it, migrates (a ring: each island's best `n_migrants` replace the worst of the
+/// next island), updates the best and the archive (islands in order), and records and
+/// returns its statistics, `elapsed_secs` seconds into the run.
+pub fn end_generation<P: GaProblem + ?Sized>(
+    p: &P,
+    state: &mut GaState,
+    elapsed_secs: f64,
+) -> GenerationStats {
+    state.generation += 1;
+    migrate(state);
+    update_best_and_archive(p, state);
+    state.elapsed_secs = elapsed_secs;
+    let st = stats(state);
+    state.history.push(st.clone());
+    st
+}
+
+/// Why a run in `state` stops before its next generation, if it does: the target reached
+/// (with `stop_at_target`), the generation limit, the time limit, or `stop` (checked in
+/// that order).
+pub fn termination(state: &GaState, stop: bool) -> Option<GaTermination> {
+    let o = &state.options;
+    if state.best.inverse_fitness() >= o.target_fitness && o.stop_at_target {
+        return Some(GaTermination::TargetReached);
+    }
+    if state.generation >= o.generations {
+        return Some(GaTermination::GenerationLimit);
+    }
+    if let Some(t) = o.time_limit {
+        if state.elapsed_secs >= t.as_secs_f64() {
+            return Some(GaTermination::TimeLimit);
         }
     }
-    state.generation = g;
-    migrate(state);
+    stop.then_some(GaTermination::Interrupted)
+}
+
+/// Whether the checkpoint cadence asks for a checkpoint after the generation just ended:
+/// every `checkpoint_every_generations` generations, or when `checkpoint_every` has passed
+/// `since_last` the last one.
+pub fn checkpoint_due(state: &GaState, since_last: Duration) -> bool {
+    let o = &state.options;
+    let by_count = o.checkpoint_every_generations > 0
+        && state
+            .generation
+            .is_multiple_of(o.checkpoint_every_generations);
+    let by_time = o.checkpoint_every.is_some_and(|d| since_last >= d);
+    by_count || by_time
+}
+
+/// A state read from a checkpoint, made safe to continue with `options`' limits and
+/// checkpoint cadence (as [`run`] does on resume): checked in full, every stored error
+/// recomputed from the genes. `checkpoint` names the file in errors.
+pub fn resume<P: GaProblem + ?Sized>(
+    problem: &P,
+    options: &GaOptions,
+    state: GaState,
+    checkpoint: Option<&Path>,
+) -> Result<GaState, Error> {
+    options.validate()?;
+    resume_state(problem, options, state, checkpoint)
 }
 
 /// Runs (or, with `resume`, continues) a GA search.
@@ -253,12 +339,11 @@ pub fn run<P: GaProblem + ?Sized>(
     let mut state = match resume {
         Some(s) => resume_state(problem, options, s, checkpoint)?,
         None => {
-            let mut s = initial_state(problem, options);
-            update_best_and_archive(problem, &mut s);
-            s.elapsed_secs = started.elapsed().as_secs_f64();
-            let st = stats(&s);
-            s.history.push(st);
-            s
+            let islands = (0..options.islands)
+                .into_par_iter()
+                .map(|i| init_island(problem, options, i))
+                .collect();
+            start_state(problem, options, islands, started.elapsed().as_secs_f64())
         }
     };
     let base_elapsed = state.elapsed_secs - started.elapsed().as_secs_f64();
@@ -270,33 +355,20 @@ pub fn run<P: GaProblem + ?Sized>(
         }
     };
     let termination = loop {
-        let o = &state.options;
-        if state.best.inverse_fitness() >= o.target_fitness && o.stop_at_target {
-            break GaTermination::TargetReached;
+        if let Some(t) = termination(&state, stop.load(Ordering::SeqCst)) {
+            break t;
         }
-        if state.generation >= o.generations {
-            break GaTermination::GenerationLimit;
+        let o = state.options.clone();
+        let g = state.generation + 1;
+        for (i, isl) in state.islands.iter_mut().enumerate() {
+            breed_island(problem, &o, g, i, isl);
         }
-        if let Some(t) = o.time_limit {
-            if state.elapsed_secs >= t.as_secs_f64() {
-                break GaTermination::TimeLimit;
-            }
-        }
-        if stop.load(Ordering::SeqCst) {
-            break GaTermination::Interrupted;
-        }
-        next_generation(problem, &mut state);
-        update_best_and_archive(problem, &mut state);
-        state.elapsed_secs = base_elapsed + started.elapsed().as_secs_f64();
-        let st = stats(&state);
-        state.history.push(st.clone());
-        let o = &state.options;
-        let by_count = o.checkpoint_every_generations > 0
-            && state.generation % o.checkpoint_every_generations == 0;
-        let by_time = o
-            .checkpoint_every
-            .is_some_and(|d| last_checkpoint.elapsed() >= d);
-        if by_count || by_time {
+        let st = end_generation(
+            problem,
+            &mut state,
+            base_elapsed + started.elapsed().as_secs_f64(),
+        );
+        if checkpoint_due(&state, last_checkpoint.elapsed()) {
             save(&state)?;
             last_checkpoint = Instant::now();
         }

@@ -7,6 +7,7 @@
 //! the set-up and the search (the command line's OUT and checkpoint) use its two halves,
 //! [`HybridProblem::new`] and [`HybridProblem::run`].
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -228,7 +229,7 @@ pub struct HybridOutcome {
 /// A task set up for the hybrid GA: its design equations, the starting model moved onto the
 /// data and the prior toward it.
 pub struct HybridProblem<'t> {
-    task: &'t Task,
+    task: Cow<'t, Task>,
     anatomical: Option<TreeModel>,
     problem: Problem,
     reference: Initial,
@@ -244,6 +245,24 @@ impl<'t> HybridProblem<'t> {
         init: &HybridInit,
         opts: &HybridOptions,
     ) -> Result<Self, SetupError> {
+        Self::set_up(Cow::Borrowed(task), init, opts)
+    }
+
+    /// As [`HybridProblem::new`], owning the task (for a front-end that keeps the set-up
+    /// problem between calls, e.g. one island of a distributed run).
+    pub fn owned(
+        task: Task,
+        init: &HybridInit,
+        opts: &HybridOptions,
+    ) -> Result<HybridProblem<'static>, SetupError> {
+        HybridProblem::set_up(Cow::Owned(task), init, opts)
+    }
+
+    fn set_up(
+        task: Cow<'t, Task>,
+        init: &HybridInit,
+        opts: &HybridOptions,
+    ) -> Result<Self, SetupError> {
         let at = |stage: SetupStage| move |source: Error| SetupError { stage, source };
         let anatomical = init.model().cloned();
         let names: Vec<&str> = task.branches.iter().map(String::as_str).collect();
@@ -253,11 +272,11 @@ impl<'t> HybridProblem<'t> {
             .select_branches(&names)
             .map_err(|e| at(SetupStage::Topology)(e.into()))?;
         let problem =
-            Problem::new(&topology, task, opts.rot_scale).map_err(at(SetupStage::Equations))?;
+            Problem::new(&topology, &task, opts.rot_scale).map_err(at(SetupStage::Equations))?;
         check_frames(&problem).map_err(at(SetupStage::Frames))?;
         let reference = initialise(
             anatomical.as_ref().unwrap_or(&topology),
-            task,
+            &task,
             opts.rot_scale,
         )
         .map_err(at(SetupStage::Reference))?;
@@ -292,10 +311,37 @@ impl<'t> HybridProblem<'t> {
         stop: &AtomicBool,
         observer: &mut (dyn HybridObserver + Send),
     ) -> Result<HybridOutcome, Error> {
+        let exact = match resume {
+            None => self.exact_seeds(opts, stop, observer)?,
+            Some(_) => Vec::new(),
+        };
+        let mech = self.mechanism(opts, exact);
+        let outcome = thread_pool(opts.threads)?.install(|| {
+            run(
+                &mech,
+                &opts.ga,
+                resume,
+                opts.checkpoint.as_deref(),
+                stop,
+                &mut |s| observer.generation(s),
+            )
+        })?;
+        Ok(self.outcome(&mech, outcome.state, outcome.termination))
+    }
+
+    /// The exact seeds of the initial population: with an anatomical start and
+    /// `opts.lm_seed`, Synthesis I's fit from it (with the GA's seed; [`lm_seed`]), else
+    /// none. A failed fit ends the run with its error unless the observer says to go on.
+    pub fn exact_seeds(
+        &self,
+        opts: &HybridOptions,
+        stop: &AtomicBool,
+        observer: &mut dyn HybridObserver,
+    ) -> Result<Vec<State>, Error> {
         let mut exact = Vec::new();
-        if let (Some(init), true, None) = (self.anatomical.as_ref(), opts.lm_seed, &resume) {
+        if let (Some(init), true) = (self.anatomical.as_ref(), opts.lm_seed) {
             observer.lm_seed_started();
-            match lm_seed(self.task, init, opts.ga.seed, stop) {
+            match lm_seed(&self.task, init, opts.ga.seed, stop) {
                 Ok(sol) => {
                     observer.lm_seed_done(&sol);
                     exact.push(sol.state);
@@ -307,6 +353,14 @@ impl<'t> HybridProblem<'t> {
                 }
             }
         }
+        Ok(exact)
+    }
+
+    /// The GA problem of a run: the design equations, the prior, the random box, and with an
+    /// anatomical start its seeds (`exact` from [`HybridProblem::exact_seeds`]; they only
+    /// enter island 0's initial population, so the other islands and the driver of a
+    /// distributed run may pass none) and the relaxed prior.
+    pub fn mechanism(&self, opts: &HybridOptions, exact: Vec<State>) -> MechanismGa<'_> {
         let mut mech = MechanismGa::new(
             &self.problem,
             self.prior.as_ref(),
@@ -323,40 +377,34 @@ impl<'t> HybridProblem<'t> {
                 .with_exact_seeds(exact)
                 .with_prior_schedule(vec![opts.prior, opts.prior * 1e-2, 0.0]);
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(opts.threads)
-            .build()
-            .map_err(|e| {
-                Error::InvalidOptions(format!("threads: cannot start the thread pool: {e}"))
-            })?;
-        let outcome = pool.install(|| {
-            run(
-                &mech,
-                &opts.ga,
-                resume,
-                opts.checkpoint.as_deref(),
-                stop,
-                &mut |s| observer.generation(s),
-            )
-        })?;
-        let st = outcome.state;
-        let best = self.decode(&mech, &st.best);
-        let mut sols: Vec<_> = st.archive.solutions.iter().collect();
+        mech
+    }
+
+    /// The outcome of a run that ended in `state` for `termination`: the best and every
+    /// archived solution decoded, lowest error first.
+    pub fn outcome(
+        &self,
+        mech: &MechanismGa<'_>,
+        state: GaState,
+        termination: GaTermination,
+    ) -> HybridOutcome {
+        let best = self.decode(mech, &state.best);
+        let mut sols: Vec<_> = state.archive.solutions.iter().collect();
         sols.sort_by(|a, b| a.individual.error.total_cmp(&b.individual.error));
         let solutions = sols
             .into_iter()
             .map(|a| ArchivedHybridSolution {
-                solution: self.decode(&mech, &a.individual),
+                solution: self.decode(mech, &a.individual),
                 found_at: a.found_at,
                 hits: a.hits,
             })
             .collect();
-        Ok(HybridOutcome {
+        HybridOutcome {
             best,
             solutions,
-            termination: outcome.termination,
-            state: st,
-        })
+            termination,
+            state,
+        }
     }
 
     /// The model and angles of an individual.
@@ -373,6 +421,15 @@ impl<'t> HybridProblem<'t> {
             fitness: ind.inverse_fitness(),
         }
     }
+}
+
+/// A rayon pool of `threads` threads (0: all cores), the one [`HybridProblem::run`] evaluates
+/// in.
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, Error> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::InvalidOptions(format!("threads: cannot start the thread pool: {e}")))
 }
 
 /// Sets up and runs the hybrid GA on `task` from `init` ([`HybridProblem::new`], then
@@ -398,6 +455,7 @@ pub fn solve_hybrid(
 mod tests {
     use super::*;
     use crate::ga::tests_support::rng;
+    use crate::ga::{breed_island, end_generation, init_island, start_state, termination};
     use crate::test_support::random_task;
 
     #[test]
@@ -486,5 +544,63 @@ mod tests {
         assert_eq!(a.best.error.to_bits(), b.best.error.to_bits());
         assert_eq!(a.best.angles.len(), task.n_frames());
         assert_eq!(a.solutions.len(), b.solutions.len());
+    }
+
+    /// A distributed front-end's path: each island's problem set up apart (only island 0
+    /// with the exact seeds), the islands initialised and bred by the per-island steps, the
+    /// generation ended by a driver's problem without seeds: the one-machine run bit for bit.
+    #[test]
+    fn islands_set_up_apart_reproduce_the_run() {
+        let hand = nominal_hand()
+            .select_branches(&["index", "middle"])
+            .expect("index, middle");
+        let (_, task) = random_task(&hand, 46, &mut rng(3));
+        let mut opts = HybridOptions {
+            threads: 1,
+            lm_seed: false,
+            ..HybridOptions::default()
+        };
+        opts.ga.population = 5;
+        opts.ga.generations = 3;
+        opts.ga.islands = 3;
+        opts.ga.migration_rate = 0.2;
+        opts.ga.stop_at_target = false;
+        opts.ga.checkpoint_every = None;
+        let init = HybridInit::Model(nominal_hand());
+        let stop = AtomicBool::new(false);
+        let whole = solve_hybrid(
+            &task,
+            &init,
+            &opts,
+            &stop,
+            &mut OnGeneration(|_: &GenerationStats| true),
+        )
+        .expect("runs")
+        .state;
+        let hp = HybridProblem::owned(task.clone(), &init, &opts).expect("set up");
+        let o = &opts.ga;
+        let islands: Vec<_> = (0..o.islands)
+            .map(|i| {
+                let worker = HybridProblem::new(&task, &init, &opts).expect("set up");
+                let mech = worker.mechanism(&opts, Vec::new());
+                init_island(&mech, o, i)
+            })
+            .collect();
+        let driver = hp.mechanism(&opts, Vec::new());
+        let mut s = start_state(&driver, o, islands, 0.0);
+        while termination(&s, false).is_none() {
+            let g = s.generation + 1;
+            for i in 0..o.islands {
+                let worker = HybridProblem::new(&task, &init, &opts).expect("set up");
+                let mech = worker.mechanism(&opts, Vec::new());
+                breed_island(&mech, o, g, i, &mut s.islands[i]);
+            }
+            end_generation(&driver, &mut s, 0.0);
+        }
+        assert_eq!(s.islands, whole.islands);
+        assert_eq!(s.best.error.to_bits(), whole.best.error.to_bits());
+        assert_eq!(s.best, whole.best);
+        assert_eq!(s.archive, whole.archive);
+        assert_eq!(s.history.len(), whole.history.len());
     }
 }

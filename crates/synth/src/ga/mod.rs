@@ -21,10 +21,13 @@ mod resume;
 mod state;
 
 pub use archive::{Archive, ArchivedSolution};
-pub use engine::{run, GaObserver, GaOutcome, GaTermination};
+pub use engine::{
+    breed_island, checkpoint_due, end_generation, init_island, resume, run, start_state,
+    termination, GaObserver, GaOutcome, GaTermination,
+};
 pub use hybrid::{
-    solve_hybrid, ArchivedHybridSolution, HybridInit, HybridObserver, HybridOptions, HybridOutcome,
-    HybridProblem, HybridSolution, OnGeneration, SetupError, SetupStage,
+    solve_hybrid, thread_pool, ArchivedHybridSolution, HybridInit, HybridObserver, HybridOptions,
+    HybridOutcome, HybridProblem, HybridSolution, OnGeneration, SetupError, SetupStage,
 };
 pub use mechanism::{lm_seed, MechanismGa, RandomBox};
 pub use options::{FitnessMode, GaOptions, Variant};

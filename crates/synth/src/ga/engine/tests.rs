@@ -357,3 +357,51 @@ fn bad_options_refused() {
     };
     assert!(run(&DoubleWell { n: 2 }, &o, None, None, &stop, &mut |_| true).is_err());
 }
+
+/// The per-island steps, each island held apart (as a distributed front-end does: bred in
+/// any order, handed back by value), give the run of [`run`] bit for bit.
+#[test]
+fn per_island_steps_reproduce_the_run() {
+    for variant in [Variant::Genetic, Variant::Differential] {
+        let o = GaOptions {
+            variant,
+            islands: 4,
+            migration_rate: 0.05,
+            generations: 12,
+            local_iterations: 2,
+            ..opts()
+        };
+        let p = DoubleWell { n: 4 };
+        let whole = run_with_threads(2, &o);
+        let islands: Vec<Vec<Individual>> = (0..o.islands)
+            .rev()
+            .map(|i| init_island(&p, &o, i))
+            .rev()
+            .collect();
+        let mut s = start_state(&p, &o, islands, 0.0);
+        while termination(&s, false).is_none() {
+            let g = s.generation + 1;
+            for i in (0..o.islands).rev() {
+                let mut isl = s.islands[i].clone();
+                breed_island(&p, &o, g, i, &mut isl);
+                s.islands[i] = isl;
+            }
+            end_generation(&p, &mut s, 0.0);
+        }
+        assert_eq!(s.generation, whole.generation);
+        assert_eq!(s.islands, whole.islands);
+        assert_eq!(s.best.error.to_bits(), whole.best.error.to_bits());
+        assert_eq!(s.best, whole.best);
+        assert_eq!(s.archive, whole.archive);
+        assert!(!s.archive.is_empty());
+        let strip = |h: &[GenerationStats]| -> Vec<GenerationStats> {
+            h.iter()
+                .map(|g| GenerationStats {
+                    elapsed_secs: 0.0,
+                    ..g.clone()
+                })
+                .collect()
+        };
+        assert_eq!(strip(&s.history), strip(&whole.history));
+    }
+}
