@@ -119,6 +119,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(noise::noise_defaults, m)?)?;
     m.add_class::<ga::PyGaResult>()?;
     m.add_class::<ga::PyGaSolution>()?;
+    m.add_class::<ga::PyGaIsland>()?;
+    m.add_class::<ga::PyGaIslands>()?;
     m.add_function(wrap_pyfunction!(ga::solve_ga, m)?)?;
     m.add_function(wrap_pyfunction!(ga::solve_ga_defaults, m)?)?;
     Ok(())

@@ -209,3 +209,47 @@ def test_other_variants_run(index_middle):
     pure = hs.solve_ga(index_middle, seed=2, generations=1, local_search=False, fitness="linear",
                        population=6, stop_at_target=False, checkpoint_seconds=None)
     assert pure.options["local_search"] is False and pure.options["fitness"] == "linear"
+
+
+def test_islands_driven_apart_are_solve_ga_bit_for_bit(index_middle):
+    """The per-island classes that solve_ga(cluster=...) puts in Ray actors, driven here in
+    one process without Ray: the one-machine run to the last bit."""
+    # Without the LM seed (a minute on a busy 2-core machine); a low target fitness (error 10)
+    # so that the archive fills.
+    run = dict(SHORT, islands=3, generations=3, seed=9, migration_rate=0.2, lm_seed=False,
+               target_fitness=0.1)
+    whole = hs.solve_ga(index_middle, init="nominal", **run)
+    options = {**hs.solve_ga_defaults(), **run}
+    options.pop("init")
+    options.pop("cluster", None)
+    workers = [hs._native.GaIsland(index_middle, "nominal", options, i) for i in range(3)]
+    driver = hs._native.GaIslands(index_middle, "nominal", options)
+    assert driver.islands == 3 and driver.generation is None
+    driver.start([w.init() for w in workers])
+    while (why := driver.stop()) is None:
+        g = driver.generation + 1
+        driver.end_generation([w.step(g, driver.population(i)) for i, w in enumerate(workers)])
+    res = driver.finish(why)
+    assert res.termination == whole.termination == "generation_limit"
+    assert res.error == whole.error and res.generations == whole.generations == 3
+    np.testing.assert_array_equal(res.angles, whole.angles)
+    assert res.distinct_solutions == whole.distinct_solutions >= 1
+    for a, b in zip(res.solutions, whole.solutions):
+        assert (a.error, a.found_at, a.hits) == (b.error, b.found_at, b.hits)
+    for k in ("best_fitness", "mean_fitness", "best_error", "archived"):
+        np.testing.assert_array_equal(res.history[k], whole.history[k])
+    # Bad input is refused with its place, never run.
+    with pytest.raises(hs.HandsynthError, match="island: 3 is not below"):
+        hs._native.GaIsland(index_middle, "nominal", options, 3)
+    fresh = hs._native.GaIslands(index_middle, "nominal", options)
+    with pytest.raises(hs.HandsynthError, match="has not started"):
+        fresh.population(0)
+    with pytest.raises(hs.HandsynthError, match="islands: 1 population"):
+        fresh.start([workers[0].init()])
+    pop = workers[1].init()
+    with pytest.raises(hs.HandsynthError, match="individual 0: 1 gene"):
+        workers[1].step(1, [([0.0], 1.0)] + pop[1:])
+    with pytest.raises(hs.HandsynthError, match="finite"):
+        workers[1].step(1, [([float("nan")] * len(pop[0][0]), 1.0)] + pop[1:])
+    with pytest.raises(hs.HandsynthError, match="has finished"):
+        driver.population(0)

@@ -13,6 +13,7 @@
 //! engine's stop flag is polled between generations, so Ctrl-C ends the run at the end of the
 //! current generation with the best found so far (`interrupted = True`).
 
+mod islands;
 mod results;
 mod run;
 
@@ -31,8 +32,9 @@ use crate::choice::Choices;
 use crate::error::{Error, Result};
 use crate::task::PyTask;
 
+pub use islands::{PyGaIsland, PyGaIslands};
 pub use results::{PyGaResult, PyGaSolution};
-use run::{init_from, run_ga};
+use run::{init_from, run_ga, RunOut};
 
 /// How often the waiting thread checks for Ctrl-C.
 const SIGNAL_POLL: Duration = Duration::from_millis(20);
@@ -138,6 +140,113 @@ fn seconds(what: &str, s: Option<f64>) -> Result<Option<Duration>> {
         Some(v) => Err(Error::value(format!(
             "{what}: expected a non-negative number of seconds, got {v}"
         ))),
+    }
+}
+
+/// The options of :func:`solve_ga` as its keywords name them (None: the library default),
+/// also read from a dict holding every one of these keys (the island classes of a
+/// distributed run, :mod:`handsynth.distributed`).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct GaArgs {
+    population: Option<usize>,
+    generations: Option<u64>,
+    time_limit: Option<f64>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    islands: Option<usize>,
+    migration_rate: Option<f64>,
+    variant: Option<String>,
+    crossover_rate: Option<f64>,
+    mutation_rate: Option<f64>,
+    mutation_sigma: Option<f64>,
+    elite_fraction: Option<f64>,
+    fitness: Option<String>,
+    target_fitness: Option<f64>,
+    stop_at_target: Option<bool>,
+    local_search: Option<bool>,
+    local_iterations: Option<usize>,
+    prior: Option<f64>,
+    seed_fraction: Option<f64>,
+    seed_sigma: Option<f64>,
+    rot_scale: Option<f64>,
+    distinct_tolerance: Option<f64>,
+    checkpoint: Option<PathBuf>,
+    checkpoint_every: Option<u64>,
+    checkpoint_seconds: Option<f64>,
+    resume: bool,
+    overwrite: bool,
+    solutions: Option<usize>,
+    lm_seed: bool,
+}
+
+impl GaArgs {
+    /// The library's options, checked.
+    fn options(&self) -> Result<HybridOptions> {
+        let h = HybridOptions::default();
+        let d = &h.ga;
+        let opts = HybridOptions {
+            ga: GaOptions {
+                population: self.population.unwrap_or(d.population),
+                generations: self.generations.unwrap_or(d.generations),
+                elite_fraction: self.elite_fraction.unwrap_or(d.elite_fraction),
+                crossover_rate: self.crossover_rate.unwrap_or(d.crossover_rate),
+                mutation_rate: self.mutation_rate.unwrap_or(d.mutation_rate),
+                mutation_sigma: self.mutation_sigma.unwrap_or(d.mutation_sigma),
+                fitness: self
+                    .fitness
+                    .as_deref()
+                    .map_or(Ok(d.fitness), |s| FITNESS.parse(s))?,
+                target_fitness: self.target_fitness.unwrap_or(d.target_fitness),
+                stop_at_target: self.stop_at_target.unwrap_or(d.stop_at_target),
+                local_search: self.local_search.unwrap_or(d.local_search),
+                local_iterations: self.local_iterations.unwrap_or(d.local_iterations),
+                variant: self
+                    .variant
+                    .as_deref()
+                    .map_or(Ok(d.variant), |s| VARIANT.parse(s))?,
+                islands: self.islands.unwrap_or(d.islands),
+                migration_rate: self.migration_rate.unwrap_or(d.migration_rate),
+                time_limit: seconds("time_limit", self.time_limit)?,
+                seed: self.seed.unwrap_or(d.seed),
+                checkpoint_every_generations: self
+                    .checkpoint_every
+                    .unwrap_or(d.checkpoint_every_generations),
+                checkpoint_every: seconds("checkpoint_seconds", self.checkpoint_seconds)?,
+                archive_tolerance: self.distinct_tolerance.unwrap_or(d.archive_tolerance),
+            },
+            prior: self.prior.unwrap_or(h.prior),
+            seed_fraction: self.seed_fraction.unwrap_or(h.seed_fraction),
+            seed_sigma: self.seed_sigma.unwrap_or(h.seed_sigma),
+            rot_scale: self.rot_scale.unwrap_or(h.rot_scale),
+            solutions: self.solutions.unwrap_or(h.solutions),
+            lm_seed: self.lm_seed,
+            checkpoint: self.checkpoint.clone(),
+            resume: self.resume,
+            threads: self.threads.unwrap_or(h.threads),
+        };
+        if opts.resume && opts.checkpoint.is_none() {
+            // Named as the keyword (HybridOptions::validate refuses it too).
+            return Err(Error::value(
+                "resume: needs checkpoint= (the file to resume from)",
+            ));
+        }
+        opts.validate()?;
+        Ok(opts)
+    }
+
+    /// Refuses to replace an existing checkpoint unless resuming or told to overwrite.
+    fn check_checkpoint(&self, opts: &HybridOptions) -> Result<()> {
+        if let Some(ck) = opts.checkpoint.as_deref() {
+            if !opts.resume && !self.overwrite && std::fs::symlink_metadata(ck).is_ok() {
+                return Err(Error::value(format!(
+                    "checkpoint: {} already exists; resume=True continues that run, \
+                     overwrite=True starts a new one and replaces it",
+                    ck.display()
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -285,61 +394,43 @@ pub fn solve_ga(
     lm_seed: bool,
     progress: Option<Py<PyAny>>,
 ) -> Result<PyGaResult> {
-    let h = HybridOptions::default();
-    let d = &h.ga;
-    let opts = HybridOptions {
-        ga: GaOptions {
-            population: population.unwrap_or(d.population),
-            generations: generations.unwrap_or(d.generations),
-            elite_fraction: elite_fraction.unwrap_or(d.elite_fraction),
-            crossover_rate: crossover_rate.unwrap_or(d.crossover_rate),
-            mutation_rate: mutation_rate.unwrap_or(d.mutation_rate),
-            mutation_sigma: mutation_sigma.unwrap_or(d.mutation_sigma),
-            fitness: fitness.map_or(Ok(d.fitness), |s| FITNESS.parse(s))?,
-            target_fitness: target_fitness.unwrap_or(d.target_fitness),
-            stop_at_target: stop_at_target.unwrap_or(d.stop_at_target),
-            local_search: local_search.unwrap_or(d.local_search),
-            local_iterations: local_iterations.unwrap_or(d.local_iterations),
-            variant: variant.map_or(Ok(d.variant), |s| VARIANT.parse(s))?,
-            islands: islands.unwrap_or(d.islands),
-            migration_rate: migration_rate.unwrap_or(d.migration_rate),
-            time_limit: seconds("time_limit", time_limit)?,
-            seed: seed.unwrap_or(d.seed),
-            checkpoint_every_generations: checkpoint_every
-                .unwrap_or(d.checkpoint_every_generations),
-            checkpoint_every: seconds("checkpoint_seconds", checkpoint_seconds)?,
-            archive_tolerance: distinct_tolerance.unwrap_or(d.archive_tolerance),
-        },
-        prior: prior.unwrap_or(h.prior),
-        seed_fraction: seed_fraction.unwrap_or(h.seed_fraction),
-        seed_sigma: seed_sigma.unwrap_or(h.seed_sigma),
-        rot_scale: rot_scale.unwrap_or(h.rot_scale),
-        solutions: solutions.unwrap_or(h.solutions),
-        lm_seed,
+    let args = GaArgs {
+        population,
+        generations,
+        time_limit,
+        seed,
+        threads,
+        islands,
+        migration_rate,
+        variant: variant.map(str::to_string),
+        crossover_rate,
+        mutation_rate,
+        mutation_sigma,
+        elite_fraction,
+        fitness: fitness.map(str::to_string),
+        target_fitness,
+        stop_at_target,
+        local_search,
+        local_iterations,
+        prior,
+        seed_fraction,
+        seed_sigma,
+        rot_scale,
+        distinct_tolerance,
         checkpoint,
+        checkpoint_every,
+        checkpoint_seconds,
         resume,
-        threads: threads.unwrap_or(h.threads),
+        overwrite,
+        solutions,
+        lm_seed,
     };
-    if opts.resume && opts.checkpoint.is_none() {
-        // Named as the keyword (HybridOptions::validate refuses it too).
-        return Err(Error::value(
-            "resume: needs checkpoint= (the file to resume from)",
-        ));
-    }
-    opts.validate()?;
+    let opts = args.options()?;
     let init = match init {
         None => HybridInit::Random,
         Some(i) => init_from(i)?,
     };
-    if let Some(ck) = opts.checkpoint.as_deref() {
-        if !opts.resume && !overwrite && std::fs::symlink_metadata(ck).is_ok() {
-            return Err(Error::value(format!(
-                "checkpoint: {} already exists; resume=True continues that run, overwrite=True \
-                 starts a new one and replaces it",
-                ck.display()
-            )));
-        }
-    }
+    args.check_checkpoint(&opts)?;
 
     let task = &task.0;
     let stop = AtomicBool::new(false);
@@ -405,7 +496,11 @@ pub fn solve_ga(
     if let Some(e) = raised {
         return Err(Error::Python(e));
     }
-    let out = out?;
+    ga_result(py, out?, interrupted)
+}
+
+/// The result object of a run.
+fn ga_result(py: Python<'_>, out: RunOut, interrupted: bool) -> Result<PyGaResult> {
     let solutions = out
         .solutions
         .into_iter()

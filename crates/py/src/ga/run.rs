@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 use handsynth_kinematics::{nominal_hand, Task};
 use handsynth_synth::ga::{
     solve_hybrid, GaState, GaTermination, GenerationStats, HybridInit, HybridOptions,
-    HybridSolution, OnGeneration,
+    HybridOutcome, HybridSolution, OnGeneration,
 };
 use pyo3::prelude::*;
 
@@ -59,16 +59,22 @@ pub(super) fn run_ga(
     observer: impl FnMut(&GenerationStats) -> bool + Send,
 ) -> Result<RunOut> {
     let out = solve_hybrid(task, init, opts, stop, &mut OnGeneration(observer))?;
+    Ok(run_out(out, opts.solutions))
+}
+
+/// What the results hold of an outcome: the best and the `solutions` best distinct
+/// solutions, decoded.
+pub(super) fn run_out(out: HybridOutcome, solutions: usize) -> RunOut {
     let solutions = out
         .solutions
         .into_iter()
-        .take(opts.solutions)
+        .take(solutions)
         .map(|a| (decoded(a.solution), a.found_at, a.hits))
         .collect();
-    Ok(RunOut {
+    RunOut {
         best: decoded(out.best),
         termination: out.termination,
         state: out.state,
         solutions,
-    })
+    }
 }
