@@ -211,3 +211,101 @@ def test_output_names_refuse_collisions(tmp_path: Path) -> None:
     assert distributed.output_names(["a/x.json", "b/y"]) == ["x", "y"]
     with pytest.raises(ValueError, match="would both write"):
         distributed.output_names(["a/x.json", "b/x.json"])
+
+
+# --- solve_ga(cluster=...): the GA's islands as Ray actors ---------------------------------
+
+GA_FINGERS = ["index", "middle"]
+# 4 islands of 6, 6 generations, a short local search, from the nominal hand (without the LM
+# seed: a minute on a busy 2-core machine), migration on, no stop at the target: every run
+# does the same work. A low target fitness (error 10) puts tens of solutions in the archive.
+GA = dict(
+    islands=4, population=6, generations=6, local_iterations=5, migration_rate=0.2, seed=21,
+    init="nominal", lm_seed=False, target_fitness=0.1, stop_at_target=False,
+    checkpoint_seconds=None, solutions=1000,
+)
+
+
+@pytest.fixture(scope="module")
+def ga_task() -> "hs.Task":
+    truth = hs.random_subject(hs.nominal_hand(), seed=5).select_branches(GA_FINGERS)
+    return hs.generate_task(truth, poses=45, seed=5)
+
+
+def _state(checkpoint: Path) -> Dict[str, object]:
+    """A checkpoint without its clock: islands, best, archive, history, options."""
+    s = json.loads(checkpoint.read_text())
+    s.pop("elapsed_secs")
+    for h in s["history"]:
+        h.pop("elapsed_secs")
+    return s
+
+
+def _assert_same_run(a: "hs.GaResult", b: "hs.GaResult") -> None:
+    assert np.float64(a.error).tobytes() == np.float64(b.error).tobytes()
+    assert a.fitness == b.fitness and a.termination == b.termination
+    assert a.generations == b.generations and a.distinct_solutions == b.distinct_solutions
+    assert a.model.to_json() == b.model.to_json()
+    np.testing.assert_array_equal(a.angles, b.angles)
+    assert len(a.solutions) == len(b.solutions) == a.distinct_solutions
+    for sa, sb in zip(a.solutions, b.solutions):
+        assert (sa.error, sa.found_at, sa.hits) == (sb.error, sb.found_at, sb.hits)
+        assert sa.model.to_json() == sb.model.to_json()
+        np.testing.assert_array_equal(sa.angles, sb.angles)
+    for k in ("best_fitness", "mean_fitness", "best_error", "archived"):
+        np.testing.assert_array_equal(a.history[k], b.history[k])
+
+
+def test_ga_islands_on_the_cluster_match_one_machine(
+    cluster: str, ga_task: "hs.Task", tmp_path: Path
+) -> None:
+    t0 = time.time()
+    local = hs.solve_ga(ga_task, checkpoint=tmp_path / "local.json", **GA)  # type: ignore[arg-type]
+    t1 = time.time()
+    seen: List[Dict[str, object]] = []
+    remote = hs.solve_ga(
+        ga_task, checkpoint=tmp_path / "cluster.json", cluster=cluster,
+        progress=seen.append, **GA,  # type: ignore[arg-type]
+    )
+    t2 = time.time()
+    print(f"GA 4 islands x 6 generations: one machine {t1 - t0:.1f} s, cluster {t2 - t1:.1f} s")
+    assert [d["generation"] for d in seen] == [1, 2, 3, 4, 5, 6]
+    assert remote.termination == "generation_limit" and not remote.interrupted
+    _assert_same_run(local, remote)
+    # The whole state, archive and every island's population included, to the last bit.
+    assert _state(tmp_path / "cluster.json") == _state(tmp_path / "local.json")
+    assert local.distinct_solutions >= 10
+
+
+def test_ga_on_the_cluster_resumes_from_its_checkpoint(
+    cluster: str, ga_task: "hs.Task", tmp_path: Path
+) -> None:
+    whole = hs.solve_ga(ga_task, **GA)  # type: ignore[arg-type]
+    options = {**hs.solve_ga_defaults(), **GA}
+    init = options.pop("init")
+    options.pop("cluster")
+    ck = tmp_path / "ga.json"
+    nodes: List[str] = []
+    first = distributed.solve_ga_on_cluster(
+        ga_task, init, {**options, "generations": 2, "checkpoint": ck}, cluster=cluster,
+        nodes=nodes,
+    )
+    assert first.generations == 2 and ck.is_file()
+    assert len(nodes) == 4 and len(set(nodes)) == 2, nodes  # the islands spread over both nodes
+    with pytest.raises(hs.HandsynthError, match="already exists"):
+        hs.solve_ga(ga_task, checkpoint=ck, cluster=cluster, **GA)  # type: ignore[arg-type]
+    rest = hs.solve_ga(ga_task, checkpoint=ck, resume=True, cluster=cluster, **GA)  # type: ignore[arg-type]
+    assert rest.generations == 6
+    _assert_same_run(whole, rest)
+    # Ctrl-C from the progress callback: the best so far, the checkpoint written.
+    def interrupt(d: Dict[str, object]) -> bool:
+        if d["generation"] == 2:
+            raise KeyboardInterrupt
+        return False
+
+    cut = hs.solve_ga(
+        ga_task, checkpoint=ck, overwrite=True, cluster=cluster, progress=interrupt,
+        **GA,  # type: ignore[arg-type]
+    )
+    assert cut.interrupted and cut.termination == "interrupted" and cut.generations == 2
+    assert json.loads(ck.read_text())["generation"] == 2

@@ -253,3 +253,5 @@ def test_islands_driven_apart_are_solve_ga_bit_for_bit(index_middle):
         workers[1].step(1, [([float("nan")] * len(pop[0][0]), 1.0)] + pop[1:])
     with pytest.raises(hs.HandsynthError, match="has finished"):
         driver.population(0)
+    with pytest.raises(hs.HandsynthError, match="handsynth.solve_ga"):
+        hs._native.solve_ga(index_middle, cluster="auto")

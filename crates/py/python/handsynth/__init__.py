@@ -405,8 +405,47 @@ def solve_ga(
     overwrite: bool = _GA["overwrite"],
     solutions: int = _GA["solutions"],
     lm_seed: bool = _GA["lm_seed"],
+    cluster: Union[None, bool, str] = _GA["cluster"],
     progress: Optional[GaProgressCallback] = None,
 ) -> GaResult:
+    if cluster is not None and cluster is not False:
+        from .distributed import solve_ga_on_cluster
+
+        options: Dict[str, Any] = dict(
+            population=population,
+            generations=generations,
+            time_limit=time_limit,
+            seed=seed,
+            threads=threads,
+            islands=islands,
+            migration_rate=migration_rate,
+            variant=variant,
+            crossover_rate=crossover_rate,
+            mutation_rate=mutation_rate,
+            mutation_sigma=mutation_sigma,
+            elite_fraction=elite_fraction,
+            fitness=fitness,
+            target_fitness=target_fitness,
+            stop_at_target=stop_at_target,
+            local_search=local_search,
+            local_iterations=local_iterations,
+            prior=prior,
+            seed_fraction=seed_fraction,
+            seed_sigma=seed_sigma,
+            rot_scale=rot_scale,
+            distinct_tolerance=distinct_tolerance,
+            checkpoint=checkpoint,
+            checkpoint_every=checkpoint_every,
+            checkpoint_seconds=checkpoint_seconds,
+            resume=resume,
+            overwrite=overwrite,
+            solutions=solutions,
+            lm_seed=lm_seed,
+        )
+        result: GaResult = solve_ga_on_cluster(
+            task, init, options, cluster=cluster, progress=progress
+        )
+        return result
     return _native.solve_ga(
         task,
         init=init,
@@ -439,6 +478,7 @@ def solve_ga(
         overwrite=overwrite,
         solutions=solutions,
         lm_seed=lm_seed,
+        cluster=None,
         progress=progress,
     )
 

@@ -39,7 +39,7 @@ from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-__all__ = ["TaskOutcome", "output_names", "solve_many", "solve_one", "main"]
+__all__ = ["TaskOutcome", "output_names", "solve_ga_on_cluster", "solve_many", "solve_one", "main"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -328,6 +328,130 @@ def _collect(ray: Any, pending: Dict[Any, Tuple[str, str]], progress: bool) -> I
             bar.close()
         for ref in pending:
             ray.cancel(ref, force=True)
+
+
+# --- The hybrid GA's islands as Ray actors ------------------------------------------------
+
+
+def _init_to_wire(init: Any) -> Any:
+    """``init`` of solve_ga as plain data for a Ray actor (a model as its JSON)."""
+    from . import _native
+
+    if isinstance(init, _native.TreeModel):
+        return ("model", init.to_json())
+    return init
+
+
+def _init_from_wire(init: Any) -> Any:
+    from . import _native
+
+    if isinstance(init, tuple) and len(init) == 2 and init[0] == "model":
+        return _native.TreeModel.from_json(init[1])
+    return init
+
+
+class _IslandActor:
+    """One island of a GA run (a Ray actor): its problem set up once, then init and steps."""
+
+    def __init__(self, task_json: str, init: Any, options: Dict[str, Any], island: int) -> None:
+        from . import _native
+
+        task = _native.Task.from_json(task_json)
+        self._island = _native.GaIsland(task, _init_from_wire(init), options, island)
+
+    def init(self) -> List[Tuple[List[float], float]]:
+        return self._island.init()
+
+    def step(
+        self, generation: int, population: List[Tuple[List[float], float]]
+    ) -> List[Tuple[List[float], float]]:
+        return self._island.step(generation, population)
+
+    def node(self) -> str:
+        ray: Any = importlib.import_module("ray")
+        return str(ray.get_runtime_context().get_node_id())
+
+
+def solve_ga_on_cluster(
+    task: Any,
+    init: Any,
+    options: Dict[str, Any],
+    *,
+    cluster: Union[bool, str] = True,
+    progress: Optional[Any] = None,
+    nodes: Optional[List[str]] = None,
+) -> Any:
+    """:func:`handsynth.solve_ga` with one Ray actor per island; what
+    ``solve_ga(..., cluster=...)`` calls. ``options``: every keyword of ``solve_ga`` but
+    ``task``, ``init``, ``cluster`` and ``progress``. ``cluster``: a Ray address, or
+    True / ``"local"`` for a local Ray started for the run (and stopped after); an existing
+    ``ray.init`` connection is used as it is. ``nodes``, when given, receives the Ray node of
+    each island's actor.
+
+    Every generation the driver (this process) hands each island its population, the actors
+    breed and score them in parallel (actors are spread over the nodes, reserving no CPU:
+    each evaluates on ``threads`` threads, all its node's cores by default), and the driver
+    migrates, archives and checkpoints, in the order of the one-machine loop: the same seed
+    and island count give the one-machine result bit for bit. Only the driver reads and
+    writes the checkpoint. Ctrl-C (or KeyboardInterrupt from ``progress``) stops at the
+    generation under way and returns the best so far (``interrupted``); a progress callback
+    that returns True stops the run likewise; any other exception is raised after the last
+    checkpoint is written.
+    """
+    from . import _native
+
+    # The set-up, the options and the checkpoint are checked here, before any Ray work.
+    driver = _native.GaIslands(task, init, options)
+    try:
+        ray: Any = importlib.import_module("ray")
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            'solve_ga(cluster=...) needs Ray: pip install "handsynth[ray]" (or pip install ray)'
+        ) from e
+    started = False
+    if not ray.is_initialized():
+        address = None if cluster is True or cluster == "local" else str(cluster)
+        ray.init(address=address, log_to_driver=False, include_dashboard=False)
+        started = True
+    actor_cls = ray.remote(_IslandActor).options(num_cpus=0, scheduling_strategy="SPREAD")
+    task_json = task.to_json()
+    wire = _init_to_wire(init)
+    actors = [actor_cls.remote(task_json, wire, options, i) for i in range(driver.islands)]
+    termination: Optional[str] = None
+    interrupted = False
+    try:
+        if nodes is not None:
+            nodes.extend(ray.get([a.node.remote() for a in actors]))
+        if driver.generation is None:
+            driver.start(ray.get([a.init.remote() for a in actors]))
+        while True:
+            termination = driver.stop(False)
+            if termination is not None:
+                break
+            done = driver.generation
+            assert done is not None  # started or resumed
+            g = done + 1
+            bred = ray.get(
+                [a.step.remote(g, driver.population(i)) for i, a in enumerate(actors)]
+            )
+            stats = driver.end_generation(bred)
+            if progress is not None and progress(stats):
+                termination = "interrupted"
+                break
+    except KeyboardInterrupt:
+        if driver.generation is None:
+            raise
+        termination, interrupted = "interrupted", True
+    except BaseException:
+        if driver.generation is not None:
+            driver.finish("interrupted")
+        raise
+    finally:
+        for a in actors:
+            ray.kill(a)
+        if started:
+            ray.shutdown()
+    return driver.finish(termination, interrupted)
 
 
 def _parse_option(text: str) -> Tuple[str, Any]:

@@ -117,6 +117,7 @@ pub fn solve_ga_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("overwrite", false)?;
     d.set_item("lm_seed", h.lm_seed)?;
     d.set_item("solutions", h.solutions)?;
+    d.set_item("cluster", None::<bool>)?;
     Ok(d)
 }
 
@@ -335,6 +336,13 @@ impl GaArgs {
 /// lm_seed : bool
 ///     With an anatomical ``init``, first run :func:`solve`'s whole default strategy from it
 ///     (with this ``seed``) and put its fit unperturbed into the initial population.
+/// cluster : str or True, optional
+///     Run each island in a Ray actor (``handsynth.distributed``, needs Ray: ``pip install
+///     "handsynth[ray]"``): a Ray address (``"auto"``, ``"HOST:PORT"``, ``"ray://..."``), or
+///     ``True`` / ``"local"`` for a local Ray started for the run (an existing ``ray.init``
+///     connection is used as it is). The driver (this process) keeps the state, migrates,
+///     archives and writes the checkpoints; with the same seed and island count the result
+///     is the one-machine run's bit for bit. None (the default): all islands here.
 /// progress : callable, optional
 ///     Called after every generation with a dict (``generation``, ``best_fitness``,
 ///     ``mean_fitness``, ``best_error``, ``archived``, ``seconds``); returning ``True``
@@ -356,7 +364,7 @@ impl GaArgs {
     local_iterations = None, prior = None, seed_fraction = None, seed_sigma = None,
     rot_scale = None, distinct_tolerance = None, checkpoint = None, checkpoint_every = None,
     checkpoint_seconds = default_checkpoint_seconds(), resume = false, overwrite = false,
-    solutions = None, lm_seed = true, progress = None
+    solutions = None, lm_seed = true, cluster = None, progress = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_ga(
@@ -392,8 +400,17 @@ pub fn solve_ga(
     overwrite: bool,
     solutions: Option<usize>,
     lm_seed: bool,
+    cluster: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
 ) -> Result<PyGaResult> {
+    if let Some(c) = cluster {
+        if !c.is_none() && c.is_truthy()? {
+            return Err(Error::value(
+                "cluster: the islands on a Ray cluster are run by handsynth.solve_ga (the Python \
+                 package's handsynth.distributed), not by handsynth._native.solve_ga",
+            ));
+        }
+    }
     let args = GaArgs {
         population,
         generations,
