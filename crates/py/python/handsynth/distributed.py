@@ -19,6 +19,10 @@ not stop the others; such errors are not retried, since a retry would fail the s
 The solve in a Ray worker is the same computation as :func:`solve_one` on this machine:
 with the same options and the same number of threads per solve (``threads``, default 1)
 the models are identical to the last digit.
+
+:func:`solve_ga_on_cluster` (what ``handsynth.solve_ga(..., cluster=...)`` calls) runs the
+hybrid GA with one Ray actor per island; the driver migrates, archives and checkpoints, and
+the result is the one-machine run's bit for bit.
 """
 
 from __future__ import annotations
