@@ -568,24 +568,35 @@ mod tests {
         opts.ga.checkpoint_every = None;
         let init = HybridInit::Model(nominal_hand());
         let stop = AtomicBool::new(false);
-        let whole = solve_hybrid(
-            &task,
-            &init,
-            &opts,
-            &stop,
-            &mut OnGeneration(|_: &GenerationStats| true),
-        )
-        .expect("runs")
-        .state;
         let hp = HybridProblem::owned(task.clone(), &init, &opts).expect("set up");
+        // An exact seed as the LM seed would give one (its fit is too slow for a unit test):
+        // the reference, which only island 0's initial population holds.
+        let exact = vec![hp.reference().state.clone()];
+        let whole = thread_pool(1)
+            .expect("pool")
+            .install(|| {
+                run(
+                    &hp.mechanism(&opts, exact.clone()),
+                    &opts.ga,
+                    None,
+                    None,
+                    &stop,
+                    &mut |_| true,
+                )
+            })
+            .expect("runs")
+            .state;
         let o = &opts.ga;
         let islands: Vec<_> = (0..o.islands)
             .map(|i| {
                 let worker = HybridProblem::new(&task, &init, &opts).expect("set up");
-                let mech = worker.mechanism(&opts, Vec::new());
+                let seeds = if i == 0 { exact.clone() } else { Vec::new() };
+                let mech = worker.mechanism(&opts, seeds);
                 init_island(&mech, o, i)
             })
             .collect();
+        let unseeded = init_island(&hp.mechanism(&opts, Vec::new()), o, 0);
+        assert_ne!(islands[0], unseeded, "the exact seed enters island 0");
         let driver = hp.mechanism(&opts, Vec::new());
         let mut s = start_state(&driver, o, islands, 0.0);
         while termination(&s, false).is_none() {
