@@ -7,14 +7,18 @@
 #    (a package of priority required/important, e.g. coreutils, sed, grep), installed by
 #    scripts/setup.sh (one of its apt packages or rust/web tools), a repository script, or
 #    made by an EARLIER README command (`handsynth` by `cargo install --locked --path
-#    crates/cli`, `python`/`pip` by the venv's activation, `pytest` by `pip install pytest`);
+#    crates/cli`, `python`/`pip` by the venv's activation, `pytest` by `pip install pytest`
+#    or by a local package's extra, `pip install "./crates/py[test]"`, read from its
+#    pyproject.toml);
+#  * no literal `[placeholder]` words (a command is shown as it runs);
 #  * `cargo install` always has --locked; `cargo run/test/build -p PKG [--bin BIN]` name a
 #    workspace package and binary;
 #  * the same holds, recursively, for the programs inside each repository script the README
 #    runs (each must exist, be executable and parse with `bash -n`), where a script may also
 #    use what it installs itself (a venv's python, `$CARGO_HOME/bin` tools setup.sh installs);
 #  * a Python script the README runs imports only the standard library and modules an earlier
-#    README `pip install` provides;
+#    README `pip install` provides; so do the test files of a `pytest DIR` it runs (every
+#    module they import, also inside functions and by pytest.importorskip);
 #  * scripts/setup.sh --check then runs in a fresh HOME with no CARGO_HOME, to show that it
 #    reports (not crashes on) a machine without Rust.
 #
@@ -190,7 +194,7 @@ def check_program(c, where, made=frozenset(), in_script=None):
             problems.append(f"{where}: `{prog}` is not a repository script and not installed by scripts/setup.sh")
     elif prog in setup_tools or debian_base(prog):
         pass
-    elif prog == "python" and in_script is None:
+    elif prog == "python" and in_script is None and not (c[1:3] == ["-m", "pytest"]):
         problems.append(f"{where}: `python` before the README activates a venv (use python3)")
     else:
         problems.append(f"{where}: `{prog}` is neither installed by scripts/setup.sh, nor Debian base, nor made by an earlier README command")
@@ -198,6 +202,10 @@ def check_program(c, where, made=frozenset(), in_script=None):
         check_cargo(c, where, readme=in_script is None)
     if prog in ("python", "python3") and len(c) > 1 and c[1].endswith(".py"):
         check_python_script(c[1], where)
+    if in_script is None and (prog == "pytest" or (prog in ("python", "python3") and c[1:3] == ["-m", "pytest"])):
+        for a in c[1:] if prog == "pytest" else c[3:]:
+            if not a.startswith("-") and os.path.isdir(a):
+                check_python_tests(a, where)
     if prog in ("bash", "sh") and len(c) > 1 and not c[1].startswith("-"):
         check_script(os.path.normpath(c[1]), where)
 
@@ -224,20 +232,75 @@ def check_cargo(c, where, readme):
             problems.append(f"{where}: cargo {sub} -p {pkg} --bin {c[c.index('--bin') + 1]}: no such binary")
 
 pip_installed = set()
-PIP_MODULES = {"opencv-python": "cv2", "opencv-python-headless": "cv2", "pyyaml": "yaml", "pillow": "PIL", "./crates/py": "handsynth"}
-PIP_DEPS = {"./crates/py": ["numpy"], "opencv-python": ["numpy"], "opencv-python-headless": ["numpy"]}
+PIP_MODULES = {"opencv-python": "cv2", "opencv-python-headless": "cv2", "pyyaml": "yaml", "pillow": "PIL"}
+PIP_DEPS = {"opencv-python": ["numpy"], "opencv-python-headless": ["numpy"]}
+
+def pip_install(req, seen=None):
+    """Records what `pip install REQ` provides: the distribution's module and command
+    names, and for a local folder (`./crates/py[test]`) its pyproject's project name,
+    dependencies and the requested extras, recursively (an extra may name the project's own
+    other extras, `handsynth[ray]`)."""
+    seen = set() if seen is None else seen
+    m = re.match(r"^\s*([^<>=!~\[;\s]+)\s*(?:\[([^\]]*)\])?", req)
+    if not m or req in seen:
+        return
+    seen.add(req)
+    name, extras = m.group(1), [e.strip() for e in (m.group(2) or "").split(",") if e.strip()]
+    if "/" in name or name in (".", ".."):
+        path = os.path.join(name, "pyproject.toml")
+        if not os.path.isfile(path):
+            problems.append(f"pip install {req}: no pyproject.toml in {name}")
+            return
+        import tomllib
+        project = tomllib.load(open(path, "rb")).get("project", {})
+        pname = project.get("name", "").lower()
+        pip_installed.add(pname.replace("-", "_"))
+        for d in project.get("dependencies", []):
+            pip_install(d, seen)
+        optional = project.get("optional-dependencies", {})
+        for e in extras:
+            if e not in optional:
+                problems.append(f"pip install {req}: {path} has no extra [{e}]")
+            for d in optional.get(e, []):
+                dn = re.match(r"^\s*([^<>=!~\[;\s]+)", d).group(1).lower()
+                pip_install(name + d[len(dn):] if dn == pname else d, seen)
+        return
+    name = name.lower()
+    pip_installed.add(PIP_MODULES.get(name, name.replace("-", "_")))
+    pip_installed.update(PIP_DEPS.get(name, []))
+    made_by_readme.add(name)  # pytest, maturin, ... as commands
+
+def python_imports(path):
+    """The top-level modules a Python file imports (also inside functions, and by
+    pytest.importorskip), relative imports left out."""
+    text = open(path).read()
+    mods = set(re.findall(r"^\s*import\s+([A-Za-z_][A-Za-z0-9_]*)", text, re.M))
+    mods |= set(re.findall(r"^\s*from\s+([A-Za-z_][A-Za-z0-9_]*)[.\w]*\s+import", text, re.M))
+    mods |= set(re.findall(r"importorskip\(\s*[\"']([A-Za-z_][A-Za-z0-9_]*)", text))
+    return mods
 
 def check_python_script(path, where):
     if not os.path.isfile(path):
         problems.append(f"{where}: not found: {path}")
         return
-    text = open(path).read()
-    mods = set(re.findall(r"^\s*import\s+([A-Za-z_][A-Za-z0-9_]*)", text, re.M))
-    mods |= set(re.findall(r"^\s*from\s+([A-Za-z_][A-Za-z0-9_]*)[.\w]*\s+import", text, re.M))
-    for m in sorted(mods):
+    for m in sorted(python_imports(path)):
         if m in sys.stdlib_module_names or m == "__future__" or m in pip_installed:
             continue
         problems.append(f"{where}: {path} imports `{m}`, which no earlier README `pip install` provides")
+
+def check_python_tests(folder, where):
+    """The test files under `folder` (what `pytest folder` collects) import only the
+    standard library, their own folder's modules and what an earlier `pip install` gave."""
+    for dirpath, _, files in os.walk(folder):
+        local = {f[:-3] for f in files if f.endswith(".py")}
+        for f in sorted(files):
+            if not f.endswith(".py"):
+                continue
+            path = os.path.join(dirpath, f)
+            for m in sorted(python_imports(path)):
+                if m in sys.stdlib_module_names or m == "__future__" or m in pip_installed or m in local:
+                    continue
+                problems.append(f"{where}: {path} imports `{m}`, which no earlier README `pip install` provides")
 
 text = open(readme).read()
 in_block, block_lang, n_cmds, setup_ran = False, "", 0, False
@@ -250,7 +313,7 @@ for n, line in enumerate(text.split("\n"), 1):
         continue
     if not in_block or block_lang not in ("sh", "bash", "shell", "console"):
         continue
-    s = re.sub(r"\[[^\]]*\]", "", line.strip())   # [OPTIONAL ARGS] placeholders
+    s = line.strip()
     if not s or s.startswith("#"):
         continue
     cs = commands(s)
@@ -259,6 +322,9 @@ for n, line in enumerate(text.split("\n"), 1):
         continue
     for c in cs:
         n_cmds += 1
+        for w in c:
+            if re.match(r"^\[[^\]]+\]$", w):
+                problems.append(f"{readme}:{n}: `{w}` is a placeholder, not an argument: show the command as it runs")
         check_program(c, f"{readme}:{n}")
         prog = c[0]
         if os.path.normpath(prog) == "scripts/setup.sh":
@@ -272,12 +338,8 @@ for n, line in enumerate(text.split("\n"), 1):
         if prog in ("pip", "pip3") or (prog in ("python", "python3") and c[1:4] == ["-m", "pip", "install"]):
             args = c[c.index("install") + 1:] if "install" in c else []
             for a in args:
-                if a.startswith("-"):
-                    continue
-                name = re.split(r"[<>=\[]", a)[0]
-                pip_installed.add(PIP_MODULES.get(name.lower(), name.lower().replace("-", "_")))
-                pip_installed.update(PIP_DEPS.get(name.lower(), []))
-                made_by_readme.add(name.lower())  # pytest, maturin, ... as commands
+                if not a.startswith("-"):
+                    pip_install(a)
 print(f"check-readme: {n_cmds} commands in {readme}, {len(checked_scripts)} scripts they run")
 if problems:
     print("\n".join(problems))

@@ -13,26 +13,18 @@ py=${PYTHON:-python3}
 
 t0=$(date +%s)
 "$py" -m venv --clear "$venv"
-# The README's install command (maturin is fetched by pip as the PEP 517 backend).
-"$venv/bin/python" -m pip install --quiet ./crates/py
-# opencv-python-headless: test_calibrate.py runs scripts/calibrate_camera.py (OpenCV's
-# calibrateCamera) on checkerboard photos it renders.
-"$venv/bin/python" -m pip install --quiet opencv-python-headless
-# mujoco and yourdfpy: the consumer tests (test_consumers.py) load the exported MJCF and URDF
-# in them; pillow: scripts/render-mujoco.py's PNG (its offscreen GL is EGL, Debian libegl1
-# and libegl-mesa0).
-"$venv/bin/python" -m pip install --quiet pytest mypy mujoco yourdfpy pillow
-# ezc3d and opensim: test_mocap.py writes C3D and TRC files with them (independent writers
-# for `handsynth mocap`), and runs the handsynth binary built here.
-"$venv/bin/python" -m pip install --quiet ezc3d opensim
-# ray and tqdm (the package's [ray] extra): test_distributed.py starts a two-node Ray cluster
-# on loopback; HANDSYNTH_REQUIRE_RAY=1 makes a missing Ray a failure there, not a skip.
-"$venv/bin/python" -m pip install --quiet "ray>=2.9" "tqdm>=4"
+# The README's install command (maturin is fetched by pip as the PEP 517 backend) with the
+# package's [test] extra: every test dependency, one list in crates/py/pyproject.toml
+# (pytest, mypy, opencv for test_calibrate, mujoco + yourdfpy + pillow for test_consumers,
+# whose render's offscreen GL is EGL: Debian libegl1 with libegl-mesa0, ezc3d + opensim for
+# test_mocap, and the [ray] extra for test_distributed's two-node Ray cluster on loopback).
+"$venv/bin/python" -m pip install --quiet "./crates/py[test]"
+# HANDSYNTH_REQUIRE_RAY=1 makes a missing Ray a failure in test_distributed.py, not a skip.
 export HANDSYNTH_REQUIRE_RAY=1
 cargo build --quiet -p handsynth --bin handsynth
 export HANDSYNTH_BIN="$CARGO_TARGET_DIR/debug/handsynth"
 t1=$(date +%s)
-echo "python: fresh venv + pip install ./crates/py: $((t1 - t0)) s"
+echo "python: fresh venv + pip install ./crates/py[test]: $((t1 - t0)) s"
 
 # Run from the repository root; the Python source lives under crates/py/python/, so
 # the installed package is what gets imported (test_stubs checks the path).
