@@ -9,7 +9,8 @@ its range and the others at 0 (clipped into their ranges), so the fingers and th
 squares are seen from above the back of the hand. Needs the Python packages ``mujoco`` and
 ``pillow`` (``pip install mujoco pillow``) and an offscreen OpenGL: ``MUJOCO_GL=egl``
 (Debian package ``libegl1`` with Mesa's ``libegl-mesa0``, the default here) or
-``MUJOCO_GL=osmesa`` (``libosmesa6``).
+``MUJOCO_GL=osmesa`` (``libosmesa6`` and PyOpenGL; scripts/setup.sh installs only the EGL
+packages).
 """
 
 import argparse

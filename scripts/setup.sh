@@ -6,7 +6,8 @@
 #   apt     Debian packages: the C toolchain and fontconfig headers the build needs (plotters'
 #           fonts), Python 3 with venv and pip, Mesa's software Vulkan/GL drivers (the viewer's
 #           tests), chromium, Xvfb and ImageMagick (the viewer's window and browser tests),
-#           poppler-utils (pdftoppm) and libosmesa6 (headless MuJoCo renders).
+#           poppler-utils (pdftoppm), librsvg2-bin (rsvg-convert) and EGL with Mesa's
+#           libegl-mesa0 (headless MuJoCo renders, MUJOCO_GL=egl).
 #   rust    Rust >= the workspace's rust-version (rustup, the stable toolchain) with rustfmt and
 #           clippy.
 #   web     the wasm32-unknown-unknown target and wasm-bindgen-cli of exactly the version the
@@ -35,7 +36,8 @@ APT_PACKAGES=(
     imagemagick         # screenshots of the Xvfb window (import)
     poppler-utils       # pdftoppm: rasterising printed marker sheets
     librsvg2-bin        # rsvg-convert: rasterising the SVG marker sheets
-    libosmesa6          # headless MuJoCo renders (MUJOCO_GL=osmesa)
+    libegl-mesa0        # headless MuJoCo renders: MUJOCO_GL=egl (scripts/render-mujoco.py,
+                        # test_consumers.py) on Mesa's EGL (libegl1 above pulls it in too)
 )
 # Commands the parts provide (what scripts/check-readme.sh accepts as installed by setup).
 TOOLS_APT=(cc gcc make pkg-config curl git python3 pip3 chromium Xvfb xvfb-run xauth import convert pdftoppm rsvg-convert)
