@@ -52,7 +52,10 @@
 //!   show untyped parameters. Each wrapper is one call into `_native` and takes its docstring
 //!   from the Rust `///` comment, so the documentation has one home. Where a wrapper shows a
 //!   library default (`solve`, `solve_ga`, `random_subject`), a test compares it with the
-//!   Rust value (`solve_defaults()`, `solve_ga_defaults()`, `subject_defaults()`).
+//!   Rust value (`solve_defaults()`, `solve_ga_defaults()`, `subject_defaults()`). `solve`'s
+//!   options are one typed keyword line each in the wrapper, passed on generically to the
+//!   native `**options`; what each one is comes from the library's option table
+//!   (`solve_option_docs()`, handsynth-synth's `OPTION_KEYS`), so its docstring stays short.
 //! * **Observations to task** in `vision.rs` repeats the few lines of `handsynth track`
 //!   (branch order, good observations only, frame selection): that code lives in the CLI
 //!   binary, and vision may not depend on kinematics, so there is no library to share yet
@@ -113,6 +116,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<synth::PyDims>()?;
     m.add_function(wrap_pyfunction!(synth::solve, m)?)?;
     m.add_function(wrap_pyfunction!(synth::solve_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::solve_option_docs, m)?)?;
     m.add_function(wrap_pyfunction!(synth::dims, m)?)?;
     m.add_function(wrap_pyfunction!(synth::tree_dims, m)?)?;
     m.add_function(wrap_pyfunction!(noise::noise_experiment, m)?)?;

@@ -256,12 +256,32 @@ def test_posterior_fit_and_its_options(synthetic):
 def test_solve_keywords_are_the_library_options(synthetic):
     """The keywords of solve() are the library's option names (OPTION_KEYS, whose defaults
     solve_defaults() gives), so neither can gain or lose one alone; every linear solver the
-    docstring names is accepted."""
+    option's doc names is accepted."""
     params = set(inspect.signature(hs.solve).parameters) - {"task", "model", "progress"}
     assert params == set(hs.solve_defaults()), params ^ set(hs.solve_defaults())
+    assert params == set(hs.solve_option_docs())
     _, _, task = synthetic
     for linear in ("schur", "schur-qr", "dense"):
-        assert f'"{linear}"' in hs.solve.__doc__
+        assert f'"{linear}"' in hs.solve_option_docs()["linear"]
     sol = hs.solve(task, hs.nominal_hand(), linear="schur-qr", max_iterations=2,
                    prior_schedule=[0.0], restart_scales=[], angle_starts=0, axis_hops=0)
     assert np.isfinite(sol.cost)
+
+
+def test_solve_passes_every_keyword_on_as_before(synthetic):
+    """The wrapper passes its keywords on generically: sequences of any kind (tuples, numpy
+    arrays, generators) as lists, an unknown keyword a TypeError, a wrong type an error
+    naming the option."""
+    _, _, task = synthetic
+    hand = hs.nominal_hand()
+    short = dict(max_iterations=2, restart_scales=(), angle_starts=0, axis_hops=0, holdout_folds=0)
+    sol = hs.solve(task, hand, prior_schedule=np.array([0.0]), hop_sizes=(x for x in [1.0]),
+                   stages=(("index",),), **short)
+    assert np.isfinite(sol.cost)
+    with pytest.raises(TypeError, match="tolerence"):
+        hs.solve(task, hand, tolerence=1e-3)
+    with pytest.raises(ValueError, match="max_iterations"):
+        hs.solve(task, hand, max_iterations="ten")
+    # as before the wrapper was generic: a stage given as a string is its letters
+    with pytest.raises(ValueError, match="unknown branch `m`"):
+        hs.solve(task, hand, stages=[["index"], "middle"])

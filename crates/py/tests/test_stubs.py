@@ -88,16 +88,59 @@ def test_module_functions_have_typed_signatures():
 
 def test_wrappers_have_the_native_parameters():
     """The typed wrappers and the native functions cannot drift apart: same parameter names,
-    same kinds (positional, keyword-only), read from the native ``__text_signature__``."""
+    same kinds (positional, keyword-only), read from the native ``__text_signature__``. A
+    native ``**options`` (solve's) stands for the library's option names, in their order
+    (``NAME_option_docs()``), which the wrapper declares as keywords before the others."""
     for name in hs.__all__:
         obj = getattr(hs, name)
         if not inspect.isfunction(obj):
             continue
         native = getattr(_native, name)
         assert native.__text_signature__, name
-        want = [(p.name, p.kind) for p in inspect.signature(native).parameters.values()]
+        want = []
+        for p in inspect.signature(native).parameters.values():
+            if p.kind is inspect.Parameter.VAR_KEYWORD:
+                options = list(getattr(_native, f"{name}_option_docs")())
+                at = next(i for i, (_, k) in enumerate(want) if k is inspect.Parameter.KEYWORD_ONLY)
+                want[at:at] = [(o, inspect.Parameter.KEYWORD_ONLY) for o in options]
+            else:
+                want.append((p.name, p.kind))
         got = [(p.name, p.kind) for p in inspect.signature(obj).parameters.values()]
         assert got == want, f"{name}: wrapper {got}, native {want}"
+
+
+def test_solve_options_are_documented_by_the_library():
+    """solve's keywords have one line each from the library's option table; its docstring
+    stays short and points there."""
+    docs = hs.solve_option_docs()
+    params = [p for p in inspect.signature(hs.solve).parameters if p not in ("task", "model", "progress")]
+    assert list(docs) == params
+    assert all(d.strip() for d in docs.values())
+    assert "solve_option_docs" in hs.solve.__doc__ and len(hs.solve.__doc__.splitlines()) < 15
+    for linear in ("schur", "schur-qr", "dense"):
+        assert f'"{linear}"' in docs["linear"]
+
+
+# Bounds on help(handsynth), in lines: 1,468 when solve's docstring held a paragraph per
+# option, 1,328 with the option lines in solve_option_docs() (functions 346; the classes'
+# methods and properties are about 950, each documented where it is).
+FUNCTIONS_LINES = 360
+PACKAGE_LINES = 1350
+
+
+def test_help_of_the_package_is_bounded():
+    """help(handsynth) does not grow back by every option's paragraph; and dir() lists the
+    API, not the modules imported for the annotations."""
+    import pydoc
+
+    text = pydoc.render_doc(hs, renderer=pydoc.plaintext)
+    funcs = text[text.index("\nFUNCTIONS\n"):text.index("\nDATA\n")]
+    assert len(funcs.splitlines()) < FUNCTIONS_LINES, len(funcs.splitlines())
+    assert len(text.splitlines()) < PACKAGE_LINES, len(text.splitlines())
+    names = dir(hs)
+    for helper in ("np", "os", "types", "inspect", "Any", "Dict", "Optional", "Union", "annotations"):
+        assert helper not in names, helper
+    assert set(hs.__all__) <= set(names)
 
 
 def test_help_of_solve_ga_shows_types_and_docs():

@@ -16,10 +16,13 @@ section, docs/FORMATS.md and crates/py/examples/pipeline.py.
 """
 
 # Annotations stay strings, so help() shows `q: 'ArrayLike'` rather than numpy's expansion.
+# The names they use (numpy as np, typing's) stay module globals, so that
+# typing.get_type_hints resolves them; __dir__ below keeps them out of dir(handsynth).
 from __future__ import annotations
 
-import os
-import types
+import inspect as _inspect
+import os as _os
+import types as _types
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 from numpy.typing import ArrayLike, NDArray
@@ -77,6 +80,7 @@ __all__ = [
     "track",
     "solve",
     "solve_defaults",
+    "solve_option_docs",
     "solve_ga",
     "solve_ga_defaults",
     "subject_defaults",
@@ -112,7 +116,7 @@ def axes_at(model: TreeModel, q: ArrayLike) -> NDArray[np.float64]:
 
 
 #: A file system path.
-PathLike = Union[str, "os.PathLike[str]"]
+PathLike = Union[str, "_os.PathLike[str]"]
 
 
 def load_model(path: PathLike) -> TreeModel:
@@ -132,7 +136,7 @@ def save_task(task: Task, path: PathLike) -> None:
 
 
 def save_task_thesis(task: Task, folder: PathLike) -> List[str]:
-    return [os.fspath(p) for p in _native.save_task_thesis(task, folder)]
+    return [_os.fspath(p) for p in _native.save_task_thesis(task, folder)]
 
 
 def generate_angles(
@@ -273,56 +277,44 @@ def solve(
     outlier_level: float = _LM["outlier_level"],
     progress: Optional[ProgressCallback] = None,
 ) -> Solution:
+    # One keyword line above per library option (OPTION_KEYS), and nothing else: they all
+    # go on as they are, the Sequence ones as lists (test_stubs.py keeps the keywords equal
+    # to solve_option_docs()).
+    options = dict(locals())
+    for name in ("task", "model", "progress"):
+        del options[name]
     return _native.solve(
         task,
         model,
-        tolerance=tolerance,
-        max_iterations=max_iterations,
-        jacobian=jacobian,
-        linear=linear,
-        initial_lambda=initial_lambda,
-        lambda_decrease=lambda_decrease,
-        cost_floor=cost_floor,
-        inner_iterations=inner_iterations,
-        geodesic=geodesic,
-        rot_scale=rot_scale,
-        prior_schedule=list(prior_schedule),
-        stages=None if stages is None else [list(s) for s in stages],
-        restarts=restarts,
-        restart_scales=list(restart_scales),
-        restart_sigma=restart_sigma,
-        accept_rms=accept_rms,
-        seed=seed,
-        rank_tolerance=rank_tolerance,
-        range_weight=range_weight,
-        range_slack=range_slack,
-        angle_starts=angle_starts,
-        axis_hops=axis_hops,
-        hop_sizes=list(hop_sizes),
-        plateau_window=plateau_window,
-        plateau_reduction=plateau_reduction,
-        prior_plateau_window=prior_plateau_window,
-        prior_plateau_reduction=prior_plateau_reduction,
-        per_branch_starts=per_branch_starts,
-        nearest_exact=nearest_exact,
-        square_plain_pull=square_plain_pull,
-        plain_prior=plain_prior,
-        prior_sigma=prior_sigma,
-        posterior=posterior,
-        variability=None if variability is None else list(variability),
-        pose_noise=pose_noise,
-        max_seconds=max_seconds,
-        pose_frame=pose_frame,
-        holdout_folds=holdout_folds,
-        robust_loss=robust_loss,
-        robust_scale=robust_scale,
-        outlier_level=outlier_level,
         progress=progress,
+        **{k: _listed(v, _SOLVE_SEQUENCES.get(k, 0)) for k, v in options.items()},
     )
+
+
+def _sequence_depths(f: Callable[..., Any]) -> Dict[str, int]:
+    """The keywords of `f` annotated as sequences, with their nesting (`Sequence[float]`: 1,
+    `Optional[Sequence[Sequence[str]]]`: 2)."""
+    params = _inspect.signature(f).parameters.values()
+    return {p.name: str(p.annotation).count("Sequence[") for p in params if "Sequence[" in str(p.annotation)}
+
+
+def _listed(x: Any, depth: int) -> Any:
+    """`x` with its outer `depth` levels of sequence (tuples, numpy arrays, any iterable) as
+    lists, as the native options take them; None as it is."""
+    if x is None or depth == 0:
+        return x
+    return [_listed(e, depth - 1) for e in x]
+
+
+_SOLVE_SEQUENCES = _sequence_depths(solve)
 
 
 def solve_defaults() -> Dict[str, Any]:
     return _native.solve_defaults()
+
+
+def solve_option_docs() -> Dict[str, str]:
+    return _native.solve_option_docs()
 
 
 _NOISE: Dict[str, Any] = _native.noise_defaults()
@@ -465,8 +457,16 @@ def _docs_from_native() -> None:
     """Gives each wrapper the native function's docstring (one home for the docs: Rust)."""
     for name in __all__:
         f = globals()[name]
-        if isinstance(f, types.FunctionType):
+        if isinstance(f, _types.FunctionType):
             f.__doc__ = getattr(_native, name).__doc__
 
 
 _docs_from_native()
+
+
+def __dir__() -> List[str]:
+    """dir(handsynth): the public names (__all__), the loaded submodules and the module's
+    own underscored names, not the names imported for the annotations (np, typing's)."""
+    g = globals()
+    subs = {n for n, v in g.items() if isinstance(v, _types.ModuleType) and v.__name__ == f"{__name__}.{n}"}
+    return sorted(set(__all__) | subs | {n for n in g if n.startswith("_")})

@@ -10,8 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 # The module-level functions' typed signatures have one home: the wrappers in
-# __init__.py, which call these with every argument spelled out (the native solve and
-# solve_ga also accept None for an option, meaning the library default).
+# __init__.py, which call these with every argument (the native solve takes its options as
+# **options, one per solve_option_docs() name; the native solve and solve_ga also accept
+# None for an option, meaning the library default).
 # save_task_thesis is declared here because its wrapper converts the result.
 from handsynth import (
     axes_at as axes_at,
@@ -33,6 +34,7 @@ from handsynth import (
     sclerp as sclerp,
     solve as solve,
     solve_defaults as solve_defaults,
+    solve_option_docs as solve_option_docs,
     solve_ga as solve_ga,
     solve_ga_defaults as solve_ga_defaults,
     subject_defaults as subject_defaults,
