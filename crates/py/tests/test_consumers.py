@@ -239,3 +239,30 @@ def test_angles_npz_equals_csv_and_names_the_mjcf_joints(tmp_path):
         if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
     ]
     assert hinges == header[1:]
+
+
+def test_cli_mjcf_has_geometry_and_nail_sites(tmp_path):
+    """`handsynth model --format mjcf` of a subject hand opens in MuJoCo with its geometry
+    (capsules and the palm box, every geom of nonzero size) and a site at each nail, where
+    handsynth's forward kinematics puts the nail at the zero configuration."""
+    exe = handsynth_bin()
+    task, path = tmp_path / "t.json", tmp_path / "hand.mjcf.xml"
+    for args in (
+        ["gen-data", "--subject", "--seed", "4", "--poses", "5", "-o", str(task)],
+        ["model", str(task), "--format", "mjcf", "-o", str(path)],
+    ):
+        r = subprocess.run([exe, *args], capture_output=True, text=True)
+        assert r.returncode == 0, f"handsynth {args}: {r.stderr}"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    assert m.ngeom >= 26 and m.njnt == 26
+    assert (m.geom_size[:, 0] > 0).all(), m.geom_size
+    types = set(m.geom_type.tolist())
+    assert {mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX} <= types, types
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    truth = hs.load_task(task).truth_model
+    nails = hs.fk_all(truth, np.zeros(truth.dof))
+    for k, finger in enumerate(truth.branches):
+        s = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{finger}_nail")
+        assert s >= 0, finger
+        np.testing.assert_allclose(d.site_xpos[s] * 1000.0, nails[k, :3, 3], atol=1e-6)
