@@ -169,6 +169,47 @@ fn model_formats_round_trip() {
 }
 
 #[test]
+fn model_format_mjcf_has_hinges_geometry_and_nail_sites() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let mjcf = dir.path().join("hand.mjcf.xml");
+    ok(&["model", "--format", "mjcf", "-o", s(&mjcf)]);
+    let text = std::fs::read_to_string(&mjcf).expect("mjcf");
+    assert!(text.starts_with("<mujoco ") && text.trim_end().ends_with("</mujoco>"));
+    assert_eq!(text.matches("type=\"hinge\"").count(), 26);
+    for finger in ["index", "middle", "third", "fourth", "thumb"] {
+        assert_eq!(
+            text.matches(&format!("<site name=\"{finger}_nail\""))
+                .count(),
+            1,
+            "{finger}"
+        );
+    }
+    // Geometry: capsules along the bones, the palm box, every size nonzero.
+    let geoms: Vec<&str> = text
+        .split("<geom ")
+        .skip(1)
+        .map(|g| g.split('>').next().unwrap_or(g))
+        .collect();
+    assert!(geoms.iter().any(|g| g.contains("type=\"capsule\"")));
+    assert!(geoms.iter().any(|g| g.contains("type=\"box\"")));
+    let sized: Vec<&str> = geoms
+        .iter()
+        .filter_map(|g| g.split("size=\"").nth(1)?.split('"').next())
+        .collect();
+    assert!(sized.len() >= 26, "{} sized geoms", sized.len());
+    for size in sized {
+        let first: f64 = size
+            .split(' ')
+            .next()
+            .and_then(|x| x.parse().ok())
+            .expect("a number");
+        assert!(first > 0.0, "geom size {size}");
+    }
+    // The same document on standard output without -o.
+    assert_eq!(ok(&["model", "--format", "mjcf"]), text);
+}
+
+#[test]
 fn bad_data_exits_1_with_a_located_message() {
     let dir = tempfile::tempdir().expect("tmp");
     let out = dir.path().join("t");
