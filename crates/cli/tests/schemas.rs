@@ -445,3 +445,68 @@ fn solve_summary_and_model_match_their_schemas() {
         "a negative frame count",
     );
 }
+
+/// A TRC file (metres) of two nail clusters of three markers over 6 frames, each cluster
+/// turning about z and moving along x; index's M2 and M3 are hidden in frame 3.
+fn write_trc(path: &Path) {
+    let cluster = [[-4.0, -2.0, 0.0], [4.0, -2.0, 0.0], [0.0, 4.0, 0.0]];
+    let mut t = String::from(
+        "PathFileType\t4\t(X/Y/Z)\thand.trc\n\
+         DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
+         120\t120\t6\t6\tm\t120\t1\t6\nFrame#\tTime\tI1\t\t\tI2\t\t\tI3\t\t\tM1\t\t\tM2\t\t\tM3\n\t",
+    );
+    for i in 1..=6 {
+        t += &format!("\tX{i}\tY{i}\tZ{i}");
+    }
+    t += "\n\n";
+    for f in 0..6 {
+        t += &format!("{}\t{:.4}", f + 1, f as f64 / 120.0);
+        for b in 0..2 {
+            let (a, x0) = (0.2 * f as f64 + b as f64, 100.0 + 5.0 * f as f64);
+            for (k, c) in cluster.iter().enumerate() {
+                if b == 0 && f == 2 && k > 0 {
+                    t += "\t\t\t";
+                    continue;
+                }
+                let (x, y) = (
+                    a.cos() * c[0] - a.sin() * c[1],
+                    a.sin() * c[0] + a.cos() * c[1],
+                );
+                let p = [x + x0, y + 30.0 * b as f64, c[2] + 200.0];
+                t += &format!("\t{:.9}\t{:.9}\t{:.9}", p[0] / 1e3, p[1] / 1e3, p[2] / 1e3);
+            }
+        }
+        t += "\n";
+    }
+    std::fs::write(path, t).expect("write the TRC file");
+}
+
+#[test]
+fn mocap_task_matches_its_schema() {
+    let sc = Schemas::load();
+    let dir = tempfile::tempdir().expect("tmp");
+    let (trc, task_p) = (dir.path().join("hand.trc"), dir.path().join("task.json"));
+    write_trc(&trc);
+    hs(&[
+        "mocap",
+        s(&trc),
+        "--cluster",
+        "index=I1,I2,I3",
+        "--cluster",
+        "middle=M1,M2,M3",
+        "-o",
+        s(&task_p),
+    ]);
+    let task = read_json(&task_p);
+    sc.valid("task", &task, "mocap's task");
+    // The gap is a missing pose (null) with no covariance, the others have both.
+    assert!(task["poses"][0][2].is_null(), "{}", task["poses"][0]);
+    assert!(task["poses"][0][1].is_object() && task["poses"][1][2].is_object());
+    assert!(task["covariances"][0][2].is_null() && task["covariances"][1][2].is_array());
+    sc.invalid(
+        "task",
+        &with(&task, "/covariances/1/0", json!([[1.0, 0.0], [0.0, 1.0]])),
+        "/covariances/1/0",
+        "a 2x2 covariance",
+    );
+}
