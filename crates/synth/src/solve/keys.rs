@@ -144,7 +144,7 @@ pub const OPTION_KEYS: &[OptionKey] = &[
     key(
         "hop_sizes",
         &["hop_sizes"],
-        "sizes of the axis perturbations, used in turn",
+        "sizes of the axis perturbations, used in turn, as multiples of 20 rad per mm of the current RMS nail error",
     ),
     key(
         "plateau_window",
@@ -194,17 +194,17 @@ pub const OPTION_KEYS: &[OptionKey] = &[
     key(
         "posterior",
         &[],
-        "also the maximum a posteriori fit under the variability prior",
+        "also the maximum a posteriori fit under the variability prior (Solution.posterior)",
     ),
     key(
         "variability",
         &[],
-        "how hands vary around the initial model (standard deviations); null: the default",
+        "how hands vary around the initial model, as standard deviations: relative link length, axis tilt (rad per component), axis offset (mm per component), optionally then the frame-1 joint angles (rad), base rotation (rad) and base translation (mm); null: the default",
     ),
     key(
         "pose_noise",
         &["pose_noise"],
-        "pose noise of the data, mm; null: estimated from the residual",
+        "pose noise of the data, mm per translation component (rotation: this / rot_scale); null: estimated from the residual",
     ),
     key(
         "max_seconds",
@@ -219,7 +219,7 @@ pub const OPTION_KEYS: &[OptionKey] = &[
     key(
         "holdout_folds",
         &["holdout_folds"],
-        "folds of the held-out validation over frames (0: off)",
+        "folds of the held-out validation over frames (Solution.holdout); 0: off",
     ),
     key(
         "robust_loss",
