@@ -10,7 +10,7 @@ import pytest
 
 import handsynth as hs
 
-# opencv-python-headless is installed by crates/py/ci/check.sh; without it this module fails
+# opencv-python-headless comes with the package's [test] extra; without it this module fails
 # to import (an error, never a skip).
 import cv2
 

@@ -3,7 +3,7 @@ independent URDF readers (yourdfpy, MuJoCo's own URDF import) reading the URDF. 
 reproduce handsynth's forward kinematics at random configurations within the joint ranges,
 for the nominal hand, a random subject and a model fitted by ``hs.solve``.
 
-``mujoco`` and ``yourdfpy`` are installed by crates/py/ci/check.sh; a missing one fails the
+``mujoco`` and ``yourdfpy`` come with the package's ``[test]`` extra; a missing one fails the
 import (no skip). The joint-angle files test runs the `handsynth` binary from $HANDSYNTH_BIN
 (check.sh sets it), else the cargo target folder's, and fails when there is none."""
 
