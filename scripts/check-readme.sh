@@ -194,7 +194,7 @@ def check_program(c, where, made=frozenset(), in_script=None):
             problems.append(f"{where}: `{prog}` is not a repository script and not installed by scripts/setup.sh")
     elif prog in setup_tools or debian_base(prog):
         pass
-    elif prog == "python" and in_script is None and not (c[1:3] == ["-m", "pytest"]):
+    elif prog == "python" and in_script is None:
         problems.append(f"{where}: `python` before the README activates a venv (use python3)")
     else:
         problems.append(f"{where}: `{prog}` is neither installed by scripts/setup.sh, nor Debian base, nor made by an earlier README command")
