@@ -240,6 +240,7 @@ def solve(
     linear: str = _LM["linear"],
     initial_lambda: float = _LM["initial_lambda"],
     lambda_decrease: float = _LM["lambda_decrease"],
+    lambda_increase: float = _LM["lambda_increase"],
     cost_floor: float = _LM["cost_floor"],
     inner_iterations: int = _LM["inner_iterations"],
     geodesic: bool = _LM["geodesic"],

@@ -78,7 +78,7 @@ pub fn levenberg_marquardt(
     }
     let initial_cost = cost;
     let mut lambda = opts.initial_lambda;
-    let mut nu = 2.0;
+    let mut nu = opts.lambda_increase;
     let mut history = Vec::new();
     let mut termination = Termination::MaxIterations;
     let mut it = 0;
@@ -172,7 +172,7 @@ pub fn levenberg_marquardt(
                     cost = c_new;
                     lambda *= opts.lambda_decrease.max(1.0 - (2.0 * rho - 1.0).powi(3));
                     lambda = lambda.max(1e-15);
-                    nu = 2.0;
+                    nu = opts.lambda_increase;
                     need_jac = true;
                     rec.accepted = true;
                     rec.step_norm = step_norm;

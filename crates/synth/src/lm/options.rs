@@ -163,10 +163,20 @@ pub struct LmOptions {
     /// of frames (BENCHMARKS.md, "Synthesis: recovery from the nominal hand").
     #[serde(default = "default_lambda_decrease")]
     pub lambda_decrease: f64,
+    /// Factor by which the first rejected step after an accepted one raises the damping λ;
+    /// each further rejection in a row doubles the factor (Nielsen's rule `λ ← λ ν, ν ← 2ν`).
+    /// The classic value and the default is 2; a larger one gives up sooner on a step size
+    /// that the cost refuses (fewer rejected trials, a coarser λ).
+    #[serde(default = "default_lambda_increase")]
+    pub lambda_increase: f64,
 }
 
 fn default_lambda_decrease() -> f64 {
     1.0 / 3.0
+}
+
+fn default_lambda_increase() -> f64 {
+    2.0
 }
 
 impl Default for LmOptions {
@@ -184,6 +194,7 @@ impl Default for LmOptions {
             plateau_window: 0,
             plateau_reduction: 0.0,
             lambda_decrease: default_lambda_decrease(),
+            lambda_increase: default_lambda_increase(),
         }
     }
 }
@@ -230,6 +241,12 @@ impl LmOptions {
             return Err(Error::InvalidOptions(format!(
                 "the damping decrease factor must be in (0, 1), got {} (lambda_decrease)",
                 self.lambda_decrease
+            )));
+        }
+        if !(self.lambda_increase > 1.0 && self.lambda_increase.is_finite()) {
+            return Err(Error::InvalidOptions(format!(
+                "the damping increase factor must be a finite number above 1, got {} (lambda_increase)",
+                self.lambda_increase
             )));
         }
         if !(self.cost_floor >= 0.0) {

@@ -180,3 +180,20 @@ fn plateau_stop_ends_the_run_at_the_first_window_below_the_reduction() {
     };
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn damping_increase_factor_is_checked_and_reaches_the_loop() {
+    for bad in [1.0, 0.5, f64::NAN, f64::INFINITY] {
+        let o = LmOptions {
+            lambda_increase: bad,
+            ..LmOptions::default()
+        };
+        let e = o.validate().expect_err("refused").to_string();
+        assert!(e.contains("lambda_increase"), "{e}");
+    }
+    let keys: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(r#"{"lambda_increase": 4.0}"#).expect("json");
+    let o = crate::SolveOptions::from_keys(&keys).expect("options");
+    assert_eq!(o.lm.lambda_increase, 4.0);
+    assert_eq!(crate::SolveOptions::default().lm.lambda_increase, 2.0);
+}

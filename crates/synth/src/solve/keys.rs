@@ -62,6 +62,11 @@ pub const OPTION_KEYS: &[OptionKey] = &[
         "smallest factor by which an accepted step lowers the damping, in (0, 1)",
     ),
     key(
+        "lambda_increase",
+        &["lm", "lambda_increase"],
+        "factor by which a rejected step first raises the damping (doubled at each further rejection), above 1",
+    ),
+    key(
         "cost_floor",
         &["lm", "cost_floor"],
         "stop when the cost falls below this",

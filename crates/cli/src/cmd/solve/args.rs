@@ -241,6 +241,10 @@ pub struct Args {
     /// recovered) but recovers fewer subjects near the minimal number of frames.
     #[arg(long, value_name = "X", hide_short_help = true)]
     pub lambda_decrease: Option<Num>,
+    /// Factor by which a rejected LM step first raises the damping (doubled at each further
+    /// rejection in a row), above 1; default 2.
+    #[arg(long, value_name = "X", hide_short_help = true)]
+    pub lambda_increase: Option<Num>,
     /// Angle re-solves of the basin hopping start every joint of a frame from the same
     /// random point, instead of each finger's own joints from each point with the wrist
     /// held (the best start of each finger kept independently; the default).
