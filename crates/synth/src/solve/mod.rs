@@ -76,7 +76,7 @@
 
 use std::time::Instant;
 
-use handsynth_kinematics::{Task, TreeModel};
+use handsynth_kinematics::{PoseFrame, Task, TreeModel};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
@@ -393,28 +393,28 @@ pub fn solve(
     Ok(sol)
 }
 
-/// The frame `PoseFrameChoice::Auto` takes `task`'s poses in: of the model's own (the
-/// identity base) and an estimated base, the one whose initialisation fits the data better.
-/// Data in the model's frame keep the identity (the estimate, from the frame-1 nail poses of
-/// a hand that is not the subject's, starts worse: measured, with two fingers it started
-/// runs in a wrong basin); data in any other frame get the estimate.
-fn auto_pose_frame(
-    task: &Task,
-    init: &TreeModel,
-    rot_scale: f64,
-) -> Result<handsynth_kinematics::PoseFrame, Error> {
-    use handsynth_kinematics::PoseFrame;
-    let problem = Problem::new(init, task, rot_scale)?;
-    let mut best = (f64::INFINITY, PoseFrame::Camera);
-    for frame in [PoseFrame::Model, PoseFrame::Camera] {
+/// The frame `PoseFrameChoice::Auto` takes `task`'s poses in: the model's own (the identity
+/// base) unless the estimated base places the initial model's nails clearly nearer the
+/// measured ones (its RMS nail position error after inverse kinematics, over every frame,
+/// below half the identity's). Data in another frame (a camera's: the identity is off by the
+/// camera distance) get the estimate; data in the model's frame keep the identity, whose
+/// error is the subject's own difference from the initial model. The estimate comes from
+/// the frame-1 nail poses of a hand that is not the subject's, so on model-frame data it can
+/// fit slightly better by the design equations' cost and still start the runs in a wrong
+/// basin (measured: generic subjects at 50 frames; comparing that cost lost one in four).
+fn auto_pose_frame(task: &Task, init: &TreeModel, rot_scale: f64) -> Result<PoseFrame, Error> {
+    let rms = |frame: PoseFrame| -> Result<f64, Error> {
         let mut t = task.clone();
         t.pose_frame = frame;
-        let c = problem.cost(&initialise(init, &t, rot_scale)?.state, None);
-        if c < best.0 {
-            best = (c, frame);
-        }
-    }
-    Ok(best.1)
+        Ok(initialise(init, &t, rot_scale)?.rms_position)
+    };
+    let identity = rms(PoseFrame::Model)?;
+    let estimated = rms(PoseFrame::Camera)?;
+    Ok(if estimated < 0.5 * identity {
+        PoseFrame::Camera
+    } else {
+        PoseFrame::Model
+    })
 }
 
 /// The strategy on `task` as given (every pose kept), its blocks weighted by `whitening`.
