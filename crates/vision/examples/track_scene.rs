@@ -15,15 +15,8 @@ use handsynth_kinematics::hand::Finger;
 use handsynth_kinematics::nominal_hand;
 use handsynth_vision::scene::{Scene, SceneOptions};
 use handsynth_vision::testing::flea2_camera;
-use handsynth_vision::track::{FingerLabels, TrackOptions, Tracker};
-use nalgebra::{Point2, Vector2};
-
-fn centre(c: &[[f64; 2]; 4]) -> Point2<f64> {
-    Point2::new(
-        c.iter().map(|p| p[0]).sum::<f64>() / 4.0,
-        c.iter().map(|p| p[1]).sum::<f64>() / 4.0,
-    )
-}
+use handsynth_vision::track::{TrackOptions, Tracker};
+use nalgebra::Point2;
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -64,19 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut r = scene.renderer();
         // Labelled from the first frame's truth: this scores the tracking, not the layout.
         let (_, t0) = r.render(0);
-        let mut labels = FingerLabels::default();
-        for n in &t0.nails {
-            let Some(c) = n.corners_px else { continue };
-            let p = centre(&c);
-            let slot = match n.finger.as_str() {
-                "thumb" => &mut labels.thumb,
-                "index" => &mut labels.index,
-                "middle" => &mut labels.middle,
-                "third" => &mut labels.third,
-                _ => &mut labels.fourth,
-            };
-            *slot = Some([p.x, p.y]);
-        }
+        let labels = t0.finger_labels(false);
         let mut tracker = Tracker::new(
             cam,
             opts.marker_side_mm,
@@ -95,9 +76,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .nails
                 .iter()
                 .filter_map(|n| {
-                    let c = n.corners_px?;
-                    let finger = Finger::ALL.into_iter().find(|x| x.name() == n.finger)?;
-                    Some((finger, centre(&c), n.visibility, n.camera_from_nail))
+                    Some((
+                        n.finger()?,
+                        n.centre_px()?,
+                        n.visibility,
+                        n.camera_from_nail,
+                    ))
                 })
                 .collect();
             shown += truth
@@ -112,8 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     continue;
                 }
                 reported += 1;
-                let c =
-                    Point2::from(m.corners_px.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 4.0);
+                let c = m.centre_px();
                 let on = visible
                     .iter()
                     .filter(|v| v.2 > 0.0)

@@ -9,12 +9,8 @@ use handsynth_kinematics::hand::Finger;
 use handsynth_kinematics::nominal_hand;
 use handsynth_vision::scene::{FrameTruth, Scene, SceneOptions};
 use handsynth_vision::testing::flea2_camera;
-use handsynth_vision::track::{FingerLabels, MarkerObservation, Quality, TrackOptions, Tracker};
-use nalgebra::{Point2, Vector2};
-
-fn centre(c: &[Point2<f64>; 4]) -> Point2<f64> {
-    Point2::from(c.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 4.0)
-}
+use handsynth_vision::track::{MarkerObservation, Quality, TrackOptions, Tracker};
+use nalgebra::Point2;
 
 /// The fingers whose markers show in the frame, with their centres.
 fn shown(truth: &FrameTruth) -> Vec<(Finger, Point2<f64>)> {
@@ -22,38 +18,18 @@ fn shown(truth: &FrameTruth) -> Vec<(Finger, Point2<f64>)> {
         .nails
         .iter()
         .filter(|n| n.visibility > 0.0)
-        .filter_map(|n| {
-            let c = n.corners_px?.map(|p| Point2::new(p[0], p[1]));
-            let f = Finger::ALL.into_iter().find(|f| f.name() == n.finger)?;
-            Some((f, centre(&c)))
-        })
+        .filter_map(|n| Some((n.finger()?, n.centre_px()?)))
         .collect()
 }
 
 /// True when `m` lies on another finger's marker (within 5 px of its centre, nearer than
 /// to its own).
 fn swapped(m: &MarkerObservation, truth: &[(Finger, Point2<f64>)]) -> bool {
-    let c = centre(&m.corners_px);
+    let c = m.centre_px();
     truth
         .iter()
         .min_by(|a, b| (a.1 - c).norm().total_cmp(&(b.1 - c).norm()))
         .is_some_and(|(f, p)| *f != m.finger && (p - c).norm() < 5.0)
-}
-
-/// Labels from the first frame's truth: what a user's labelling file gives.
-fn labels(truth: &FrameTruth) -> FingerLabels {
-    let mut l = FingerLabels::default();
-    for (f, p) in shown(truth) {
-        let slot = match f {
-            Finger::Thumb => &mut l.thumb,
-            Finger::Index => &mut l.index,
-            Finger::Middle => &mut l.middle,
-            Finger::Third => &mut l.third,
-            Finger::Fourth => &mut l.fourth,
-        };
-        *slot = Some([p.x, p.y]);
-    }
-    l
 }
 
 #[test]
@@ -77,7 +53,7 @@ fn no_good_observation_is_another_fingers_marker() {
             };
             Tracker::new(cam, opts.marker_side_mm, o)
                 .unwrap()
-                .with_labels(labels(&t0))
+                .with_labels(t0.finger_labels(true))
         };
         let (mut on, mut off) = (tracker(true), tracker(false));
         for f in 0..opts.frames {

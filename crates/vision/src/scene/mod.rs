@@ -29,6 +29,7 @@ pub use body::{Capsule, FleshRadii, HandBody};
 pub use motion::{Motion, MotionOptions};
 
 use crate::render::MarkerSpec;
+use crate::track::{Finger, FingerLabels};
 use crate::{Camera, Error, GrayImage, Result};
 use motion::Drive;
 use raster::{Light, RayGrid, Samples, OWNER_MARKER0};
@@ -153,6 +154,40 @@ pub struct NailTruth {
     pub visibility: f64,
     /// Whether the marker's face is turned towards the camera.
     pub facing: bool,
+}
+
+impl NailTruth {
+    /// Its finger; `None` for a branch name that is not one of the five.
+    pub fn finger(&self) -> Option<Finger> {
+        Finger::ALL.into_iter().find(|f| f.name() == self.finger)
+    }
+
+    /// The centre of the black square's corners, px (`None` as for `corners_px`).
+    pub fn centre_px(&self) -> Option<Point2<f64>> {
+        let c = self.corners_px?;
+        Some(Point2::new(
+            c.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+            c.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+        ))
+    }
+}
+
+impl FrameTruth {
+    /// This frame's markers labelled by their true fingers, as a user's labelling file
+    /// labels them (`handsynth track --labels`): each nail's square centre; with
+    /// `shown_only`, only the nails whose marker shows at all (visibility above 0).
+    pub fn finger_labels(&self, shown_only: bool) -> FingerLabels {
+        let mut l = FingerLabels::default();
+        for n in &self.nails {
+            if shown_only && n.visibility <= 0.0 {
+                continue;
+            }
+            if let (Some(f), Some(p)) = (n.finger(), n.centre_px()) {
+                l.set(f, [p.x, p.y]);
+            }
+        }
+        l
+    }
 }
 
 /// The truth of one frame.

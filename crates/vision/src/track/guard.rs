@@ -111,8 +111,8 @@ impl Guard {
         tracks: &[Track],
         corners: &[Option<[Point2<f64>; 4]>],
     ) {
-        for (t, c) in tracks.iter().zip(corners) {
-            if let (false, Some(c)) = (t.doubtful, c) {
+        for (i, (t, c)) in tracks.iter().zip(corners).enumerate() {
+            if let (false, Some(c)) = (self.is_doubtful(i), c) {
                 self.last_direction[finger_slot(t.finger)] = Some(side_direction(c));
             }
         }
@@ -152,10 +152,10 @@ impl Guard {
         }
     }
 
-    fn sync(&self, tracks: &mut [Track]) {
-        for (t, g) in tracks.iter_mut().zip(&self.group) {
-            t.doubtful = g.is_some();
-        }
+    /// Track `ti`'s identity is in doubt (it belongs to a doubt group): its observations
+    /// are flagged until the layout settles the group.
+    pub(super) fn is_doubtful(&self, ti: usize) -> bool {
+        self.group.get(ti).is_some_and(Option::is_some)
     }
 
     /// Puts in doubt the matches of this frame that a track left without a candidate could
@@ -193,7 +193,6 @@ impl Guard {
         if far.len() > unmatched.len() {
             self.merge(&far, tracks.len() == 5);
         }
-        self.sync(tracks);
     }
 
     /// Settles doubt groups by the layout of the markers matched this frame (`centres`, by
@@ -237,7 +236,6 @@ impl Guard {
                 settled.push(ti);
             }
         }
-        self.sync(tracks);
         settled
     }
 
@@ -249,7 +247,9 @@ impl Guard {
     ) -> Option<Vec<(usize, Finger)>> {
         if let Some(c) = centres.iter().copied().collect::<Option<Vec<_>>>() {
             if tracks.len() == 5 && c.len() == 5 {
-                if let Some(labels) = layout_labels(&[c[0], c[1], c[2], c[3], c[4]], tracks) {
+                let doubtful: Vec<bool> = (0..5).map(|i| self.is_doubtful(i)).collect();
+                let centres = [c[0], c[1], c[2], c[3], c[4]];
+                if let Some(labels) = layout_labels(&centres, tracks, &doubtful) {
                     let out: Vec<(usize, Finger)> = (0..5)
                         .filter(|&i| self.group[i].is_some_and(|g| self.settleable[g]))
                         .map(|i| (i, labels[i]))
@@ -387,7 +387,11 @@ fn permutations(items: &[Finger]) -> Vec<Vec<Finger>> {
 /// agrees with every trusted track; where both directions agree with them (no trusted
 /// track off the middle of the arc), the direction [`label_by_layout`] picks by the thumb's
 /// spacing, if clear.
-fn layout_labels(centres: &[Point2<f64>; 5], tracks: &[Track]) -> Option<Vec<Finger>> {
+fn layout_labels(
+    centres: &[Point2<f64>; 5],
+    tracks: &[Track],
+    doubtful: &[bool],
+) -> Option<Vec<Finger>> {
     let arc = layout_arc(centres).ok()?;
     let read = |reverse: bool| -> Vec<Finger> {
         let mut out = vec![Finger::Thumb; 5];
@@ -400,7 +404,8 @@ fn layout_labels(centres: &[Point2<f64>; 5], tracks: &[Track]) -> Option<Vec<Fin
         tracks
             .iter()
             .zip(l)
-            .all(|(t, f)| t.doubtful || t.finger == *f)
+            .zip(doubtful)
+            .all(|((t, f), d)| *d || t.finger == *f)
     };
     let (fwd, rev) = (read(false), read(true));
     match (agrees(&fwd), agrees(&rev)) {

@@ -51,6 +51,18 @@ impl FingerLabels {
         Ok(l)
     }
 
+    /// Sets `finger`'s position, px.
+    pub fn set(&mut self, finger: Finger, at: [f64; 2]) {
+        let slot = match finger {
+            Finger::Thumb => &mut self.thumb,
+            Finger::Index => &mut self.index,
+            Finger::Middle => &mut self.middle,
+            Finger::Third => &mut self.third,
+            Finger::Fourth => &mut self.fourth,
+        };
+        *slot = Some(at);
+    }
+
     /// The given `(finger, position)` pairs.
     pub fn entries(&self) -> Vec<(Finger, Point2<f64>)> {
         [self.thumb, self.index, self.middle, self.third, self.fourth]

@@ -43,10 +43,9 @@ use nalgebra::Point2;
 use crate::marker::DetectorOptions;
 use crate::pnp::PoseMethod;
 
-pub use guard::{
-    Repair, ANCHOR_MARGIN_SIDES, DOUBT_MARGIN_SIDES, DOUBT_REACH_SIDES, LAYOUT_CONFIRM_FRAMES,
-    MATCH_TRUST_SIDES, REDETECT_DOUBT_MARGIN_SIDES, REDETECT_TRUST_SIDES,
-};
+/// What [`Tracker::repairs`] returns; the guard's thresholds are in [`guard`], with the
+/// rules they belong to.
+pub use guard::Repair;
 pub use labels::{label_by_layout, FingerLabels, LAYOUT_MIN_END_RATIO, LAYOUT_MIN_GAP_RATIO};
 pub use task::{pooled_corner_sigma, task_from_frames, MIN_CORNER_SIGMA_PX};
 pub use tracker::{Tracker, LABEL_REACH_SIDES};
@@ -102,6 +101,19 @@ pub struct MarkerObservation {
     pub quality: Quality,
     /// True when this frame re-detected a marker lost before.
     pub redetected: bool,
+}
+
+impl MarkerObservation {
+    /// The centre of its corners, px.
+    pub fn centre_px(&self) -> Point2<f64> {
+        Point2::from(
+            self.corners_px
+                .iter()
+                .map(|p| p.coords)
+                .sum::<nalgebra::Vector2<f64>>()
+                / 4.0,
+        )
+    }
 }
 
 /// One frame's result.

@@ -22,9 +22,6 @@ pub(super) struct Track {
     pub(super) side: f64,
     pub(super) lost: usize,
     pub(super) descriptors: Option<Vec<Descriptor>>,
-    /// The identity is in doubt ([`super::guard`]): observations are flagged until the
-    /// layout settles it.
-    pub(super) doubtful: bool,
 }
 
 impl Track {

@@ -247,7 +247,6 @@ impl Tracker {
                 descriptors: found
                     .then(|| self.descriptors(img, &q.corners_px, q.mean_side()))
                     .flatten(),
-                doubtful: false,
             })
             .collect();
         tracks.sort_by_key(|t| t.finger);
@@ -292,9 +291,10 @@ impl Tracker {
                 self.tracks[ti].previous_corners = None;
                 continue;
             };
+            let doubtful = self.guard.is_doubtful(ti);
             let t = &mut self.tracks[ti];
             let (cand, by_prior) = t.choose_minimum(&est);
-            let quality = if t.doubtful {
+            let quality = if doubtful {
                 Quality::IdentityDoubtful
             } else if cand.reprojection_px > self.opts.max_reprojection_px {
                 Quality::HighError
