@@ -345,8 +345,9 @@ pub struct Args {
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<Num>,
     /// Which frame the poses are in, whatever the input format says: auto (default) takes
-    /// the identity base or the estimated one, whichever initialisation fits better (data
-    /// in a camera's or any other frame get the estimate); camera always estimates the base
+    /// the identity base unless the estimated one places the initial model's nails clearly
+    /// nearer (under half the RMS error; data in a camera's or any other frame get the
+    /// estimate); camera always estimates the base
     /// transform from the model's frame to the data's; model takes the poses as in the
     /// model's own base frame.
     #[arg(
