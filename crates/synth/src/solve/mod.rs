@@ -393,16 +393,19 @@ pub fn solve(
     Ok(sol)
 }
 
-/// The frame `PoseFrameChoice::Auto` takes `task`'s poses in: the model's own (the identity
-/// base) unless the estimated base places the initial model's nails clearly nearer the
-/// measured ones (its RMS nail position error after inverse kinematics, over every frame,
-/// below half the identity's). Data in another frame (a camera's: the identity is off by the
-/// camera distance) get the estimate; data in the model's frame keep the identity, whose
-/// error is the subject's own difference from the initial model. The estimate comes from
-/// the frame-1 nail poses of a hand that is not the subject's, so on model-frame data it can
-/// fit slightly better by the design equations' cost and still start the runs in a wrong
-/// basin (measured: generic subjects at 50 frames; comparing that cost lost one in four).
+/// The frame `PoseFrameChoice::Auto` takes `task`'s poses in. Poses declared in a camera's
+/// frame (tracked data) get the estimated base. Poses declared in the model's frame (the
+/// default, and all a thesis folder can say) keep the identity base unless the estimated
+/// one places the initial model's nails clearly nearer the measured ones (its RMS nail
+/// position error after inverse kinematics, over every frame, below half the identity's),
+/// as for poses that are in fact in another frame. The estimate comes from the frame-1 nail
+/// poses of a hand that is not the subject's, so on model-frame data it can fit slightly
+/// better by the design equations' cost and still start the runs in a wrong basin
+/// (measured: generic subjects at 50 frames; comparing that cost lost one in four).
 fn auto_pose_frame(task: &Task, init: &TreeModel, rot_scale: f64) -> Result<PoseFrame, Error> {
+    if task.pose_frame == PoseFrame::Camera {
+        return Ok(PoseFrame::Camera);
+    }
     let rms = |frame: PoseFrame| -> Result<f64, Error> {
         let mut t = task.clone();
         t.pose_frame = frame;

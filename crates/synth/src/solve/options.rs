@@ -141,10 +141,10 @@ pub struct SolveOptions {
     #[serde(default)]
     pub max_seconds: Option<f64>,
     /// Which frame the data's poses are in ([`PoseFrameChoice`]): by default (`Auto`),
-    /// whatever the input format says, the base transform from the model's frame to the
-    /// data's is the identity unless the estimate places the initial model's nails clearly
-    /// nearer, so poses in a camera's (or any other) frame fit as well as poses in the
-    /// model's own.
+    /// the base transform from the model's frame to the data's is estimated for poses
+    /// declared in a camera's frame and, for poses declared in the model's, the identity
+    /// unless the estimate places the initial model's nails clearly nearer, so poses in a
+    /// camera's (or any other) frame fit as well as poses in the model's own.
     #[serde(default)]
     pub pose_frame: PoseFrameChoice,
     /// Folds of the held-out validation over frames ([`crate::solve::Holdout`]): the
@@ -164,10 +164,11 @@ pub struct SolveOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PoseFrameChoice {
-    /// Whatever the task says: the identity base, unless the estimated one places the
-    /// initial model's nails clearly nearer the measured ones (RMS nail position error after
-    /// inverse kinematics under half the identity's): data in the model's frame keep the
-    /// identity, data in any other frame get the estimate.
+    /// Poses declared in a camera's frame get the estimated base; poses declared in the
+    /// model's frame (the default) keep the identity base unless the estimated one places
+    /// the initial model's nails clearly nearer the measured ones (RMS nail position error
+    /// after inverse kinematics under half the identity's), as for poses that are in fact
+    /// in another frame.
     #[default]
     Auto,
     /// The poses are in the model's base frame: the base is the identity.

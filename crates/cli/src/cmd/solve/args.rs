@@ -344,10 +344,10 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<Num>,
-    /// Which frame the poses are in, whatever the input format says: auto (default) takes
-    /// the identity base unless the estimated one places the initial model's nails clearly
-    /// nearer (under half the RMS error; data in a camera's or any other frame get the
-    /// estimate); camera always estimates the base
+    /// Which frame the poses are in: auto (default) estimates the base for poses declared in
+    /// a camera's frame and, for the rest (thesis folders included), takes the identity base
+    /// unless the estimated one places the initial model's nails clearly nearer (under half
+    /// the RMS error: poses in fact in another frame); camera always estimates the base
     /// transform from the model's frame to the data's; model takes the poses as in the
     /// model's own base frame.
     #[arg(
