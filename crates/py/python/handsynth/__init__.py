@@ -401,79 +401,18 @@ def solve_ga(
     cluster: Union[None, bool, str] = _GA["cluster"],
     progress: Optional[GaProgressCallback] = None,
 ) -> GaResult:
+    # Every keyword but the task, the start, the cluster and the callback goes on as it is.
+    options: Dict[str, Any] = dict(locals())
+    for name in ("task", "init", "cluster", "progress"):
+        del options[name]
     if cluster is not None and cluster is not False:
         from .distributed import solve_ga_on_cluster
 
-        options: Dict[str, Any] = dict(
-            population=population,
-            generations=generations,
-            time_limit=time_limit,
-            seed=seed,
-            threads=threads,
-            islands=islands,
-            migration_rate=migration_rate,
-            variant=variant,
-            crossover_rate=crossover_rate,
-            mutation_rate=mutation_rate,
-            mutation_sigma=mutation_sigma,
-            elite_fraction=elite_fraction,
-            fitness=fitness,
-            target_fitness=target_fitness,
-            stop_at_target=stop_at_target,
-            local_search=local_search,
-            local_iterations=local_iterations,
-            prior=prior,
-            seed_fraction=seed_fraction,
-            seed_sigma=seed_sigma,
-            rot_scale=rot_scale,
-            distinct_tolerance=distinct_tolerance,
-            checkpoint=checkpoint,
-            checkpoint_every=checkpoint_every,
-            checkpoint_seconds=checkpoint_seconds,
-            resume=resume,
-            overwrite=overwrite,
-            solutions=solutions,
-            lm_seed=lm_seed,
-        )
         result: GaResult = solve_ga_on_cluster(
             task, init, options, cluster=cluster, progress=progress
         )
         return result
-    return _native.solve_ga(
-        task,
-        init=init,
-        population=population,
-        generations=generations,
-        time_limit=time_limit,
-        seed=seed,
-        threads=threads,
-        islands=islands,
-        migration_rate=migration_rate,
-        variant=variant,
-        crossover_rate=crossover_rate,
-        mutation_rate=mutation_rate,
-        mutation_sigma=mutation_sigma,
-        elite_fraction=elite_fraction,
-        fitness=fitness,
-        target_fitness=target_fitness,
-        stop_at_target=stop_at_target,
-        local_search=local_search,
-        local_iterations=local_iterations,
-        prior=prior,
-        seed_fraction=seed_fraction,
-        seed_sigma=seed_sigma,
-        rot_scale=rot_scale,
-        distinct_tolerance=distinct_tolerance,
-        checkpoint=checkpoint,
-        checkpoint_every=checkpoint_every,
-        checkpoint_seconds=checkpoint_seconds,
-        resume=resume,
-        overwrite=overwrite,
-        solutions=solutions,
-        lm_seed=lm_seed,
-        cluster=None,
-        progress=progress,
-    )
+    return _native.solve_ga(task, init=init, cluster=None, progress=progress, **options)
 
 
 def solve_ga_defaults() -> Dict[str, Any]:
