@@ -344,6 +344,8 @@ pub struct Args {
     /// estimated from the residual (impossible at the minimal number of frames).
     #[arg(long, value_name = "MM", hide_short_help = true)]
     pub pose_noise: Option<Num>,
+    /// Which frame the poses are in: auto (default), camera or model.
+    ///
     /// Which frame the poses are in: auto (default) estimates the base for poses declared in
     /// a camera's frame and, for the rest (thesis folders included), takes the identity base
     /// unless the estimated one places the initial model's nails clearly nearer (under half
