@@ -87,16 +87,15 @@ pub struct Quad {
     pub contrast: f32,
 }
 
+/// The centre of four corners (their mean), px.
+pub fn corner_centre(c: &[Point2<f64>; 4]) -> Point2<f64> {
+    Point2::from(c.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / 4.0)
+}
+
 impl Quad {
     /// The centre (mean of the corners), px.
     pub fn centre(&self) -> Point2<f64> {
-        Point2::from(
-            self.corners_px
-                .iter()
-                .map(|p| p.coords)
-                .sum::<nalgebra::Vector2<f64>>()
-                / 4.0,
-        )
+        corner_centre(&self.corners_px)
     }
 
     /// Mean side length, px.

@@ -106,13 +106,7 @@ pub struct MarkerObservation {
 impl MarkerObservation {
     /// The centre of its corners, px.
     pub fn centre_px(&self) -> Point2<f64> {
-        Point2::from(
-            self.corners_px
-                .iter()
-                .map(|p| p.coords)
-                .sum::<nalgebra::Vector2<f64>>()
-                / 4.0,
-        )
+        crate::marker::corner_centre(&self.corners_px)
     }
 }
 

@@ -1,7 +1,7 @@
 //! One marker's track: its identity, the constant-velocity prediction of its corners, its
 //! matching gate, and the choice between the two planar pose minima followed as branches.
 
-use nalgebra::{Matrix3, Point2, Vector2};
+use nalgebra::{Matrix3, Point2};
 
 use super::descriptor::Descriptor;
 use super::{
@@ -35,7 +35,7 @@ impl Track {
         }
     }
     pub(super) fn centre(c: &[Point2<f64>; 4]) -> Point2<f64> {
-        Point2::from(c.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 4.0)
+        crate::marker::corner_centre(c)
     }
     /// Chooses between the two planar pose minima (thesis §3.5.5) by evidence accumulated
     /// over the sequence: each frame's two minima continue the two branches whose normals
